@@ -1,0 +1,21 @@
+# libbipo: inference. Every translation unit here may include torch; the PCH keeps that cheap.
+file(GLOB BIPO_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+add_library(bipo STATIC ${BIPO_SOURCES})
+target_include_directories(bipo PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(bipo PUBLIC motion ${TORCH_LIBRARIES} fmt::fmt)
+target_compile_options(bipo PUBLIC -Wno-unused-parameter)
+target_precompile_headers(bipo PRIVATE <torch/torch.h>)
+
+# A tiny object library whose only job is to own the torch PCH that apps and tests reuse.
+add_library(bipo_pch OBJECT ${CMAKE_CURRENT_SOURCE_DIR}/pch/pch.cpp)
+target_link_libraries(bipo_pch PUBLIC bipo)
+target_precompile_headers(bipo_pch PRIVATE <torch/torch.h>)
+
+# bipo_train: training code (losses, optimizers, data loading). Inference apps do not link it.
+file(GLOB BIPO_TRAIN_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/train/*.cpp)
+if(BIPO_TRAIN_SOURCES)
+  add_library(bipo_train STATIC ${BIPO_TRAIN_SOURCES})
+  target_include_directories(bipo_train PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/train/include)
+  target_link_libraries(bipo_train PUBLIC bipo)
+  target_precompile_headers(bipo_train REUSE_FROM bipo_pch)
+endif()

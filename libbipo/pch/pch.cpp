@@ -1,0 +1,1 @@
+// Owns the precompiled torch header shared by apps and tests.

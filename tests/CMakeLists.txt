@@ -1,0 +1,56 @@
+find_package(Catch2 REQUIRED)
+include(Catch)
+
+# Test data: tests call bipo_test::data_dir(), which reads $BIPO_TEST_DATA or this default.
+add_library(test_common STATIC ${CMAKE_CURRENT_SOURCE_DIR}/common/test_main.cpp
+                               ${CMAKE_CURRENT_SOURCE_DIR}/common/test_data.cpp)
+target_include_directories(test_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/common)
+target_link_libraries(test_common PUBLIC Catch2::Catch2 motion)
+target_compile_definitions(test_common PRIVATE
+  BIPO_TEST_DATA_DEFAULT="${BIPO_TEST_DATA_DEFAULT}"
+  BIPO_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  BIPO_BINARY_DIR="${PROJECT_BINARY_DIR}")
+
+# A test that needs data that is not there exits with 77, which CTest reports as skipped.
+set(BIPO_SKIP_CODE 77)
+
+file(GLOB MOTION_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/motion/*_test.cpp)
+add_executable(motion_tests ${MOTION_TEST_SOURCES})
+target_link_libraries(motion_tests PRIVATE test_common motion)
+catch_discover_tests(motion_tests TEST_PREFIX "motion/" PROPERTIES SKIP_RETURN_CODE ${BIPO_SKIP_CODE})
+
+if(BIPO_WITH_TORCH)
+  file(GLOB BIPO_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bipo/*_test.cpp)
+  if(BIPO_TEST_SOURCES)
+    add_executable(bipo_tests ${BIPO_TEST_SOURCES})
+    target_link_libraries(bipo_tests PRIVATE test_common bipo)
+    if(TARGET bipo_train)
+      target_link_libraries(bipo_tests PRIVATE bipo_train)
+    endif()
+    target_precompile_headers(bipo_tests REUSE_FROM bipo_pch)
+    catch_discover_tests(bipo_tests TEST_PREFIX "bipo/" PROPERTIES SKIP_RETURN_CODE ${BIPO_SKIP_CODE})
+  endif()
+endif()
+
+# App tests: each tests/apps/*.cmake adds CTest cases that run the tools (bipo_app_test()).
+function(bipo_app_test name)
+  cmake_parse_arguments(ARG "WILL_FAIL" "PASS_REGEX;FAIL_REGEX" "COMMAND" ${ARGN})
+  add_test(NAME app/${name} COMMAND ${ARG_COMMAND} WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
+  set_tests_properties(app/${name} PROPERTIES SKIP_RETURN_CODE ${BIPO_SKIP_CODE}
+    ENVIRONMENT "PATH=${PROJECT_BINARY_DIR}/bin:$ENV{PATH};BIPO_SOURCE_DIR=${PROJECT_SOURCE_DIR};BIPO_TEST_DATA_DEFAULT=${BIPO_TEST_DATA_DEFAULT}")
+  if(ARG_WILL_FAIL)
+    set_tests_properties(app/${name} PROPERTIES WILL_FAIL TRUE)
+  endif()
+  if(ARG_PASS_REGEX)
+    set_tests_properties(app/${name} PROPERTIES PASS_REGULAR_EXPRESSION "${ARG_PASS_REGEX}")
+  endif()
+  if(ARG_FAIL_REGEX)
+    set_tests_properties(app/${name} PROPERTIES FAIL_REGULAR_EXPRESSION "${ARG_FAIL_REGEX}")
+  endif()
+endfunction()
+if(BIPO_BUILD_APPS)
+  file(GLOB APP_TEST_FILES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/apps/*.cmake)
+  foreach(f ${APP_TEST_FILES})
+    include(${f})
+  endforeach()
+endif()
