@@ -1,0 +1,21 @@
+// Left/right mirroring of joints, features and captions (spec sections 7.1, 7.2 and 7.4).
+#pragma once
+
+#include <string>
+
+#include "motion/array.h"
+#include "motion/skeleton.h"
+
+namespace motion {
+
+// Negate x and swap the skeleton's left/right joint slots. joints: [T, J, 3].
+FloatArray mirror_joints(const FloatArray& joints, const Skeleton& skel = Skeleton::t2m());
+DoubleArray mirror_joints(const DoubleArray& joints, const Skeleton& skel = Skeleton::t2m());
+// The exact involution of spec 7.4 on [N, D] features.
+FloatArray mirror_features(const FloatArray& feats, const Skeleton& skel = Skeleton::t2m());
+// Swaps left/right, clockwise/counterclockwise (anticlockwise, counter-clockwise) and the other
+// direction words, keeping case and punctuation: "Turns LEFT, then right." ->
+// "Turns RIGHT, then left.". Works on the caption field and on `word/POS` token fields.
+std::string mirror_caption(const std::string& text);
+
+}  // namespace motion

@@ -1,0 +1,116 @@
+// The record stream: bipo-motion's self-describing, versioned binary format for pipes.
+// The byte layout is documented in docs/record-stream.md.
+//
+// A stream is a sequence of records. Each record has a kind, a payload array (dtype + shape),
+// a name, an fps, captions and open JSON metadata (model hash, seed, edited frame ranges, ...).
+#pragma once
+
+#include <cstdint>
+#include <iosfwd>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "motion/array.h"
+#include "motion/npy.h"
+
+namespace motion {
+
+enum class RecordKind : uint8_t {
+  kJoints = 1,    // float32 [T, J, 3]
+  kFeatures = 2,  // float32 [T, D], unnormalized unless meta["normalized"] == true
+  kTokens = 3,    // int32 [n_parts, L]; meta: "tokenizer" (hash), "n_frames" (original length)
+  kParts = 4,     // float32 [T, sum D_p] six parts concatenated in part order
+};
+const char* record_kind_name(RecordKind k);             // "joints", "features", ...
+RecordKind parse_record_kind(const std::string& name);  // throws motion::Error
+
+struct Record {
+  RecordKind kind = RecordKind::kFeatures;
+  std::string name;                   // clip id, e.g. "000021"
+  double fps = 20.0;
+  std::vector<std::string> captions;  // plain sentences (the HumanML3D caption field)
+  nlohmann::json meta = nlohmann::json::object();
+  NpyArray payload;                   // dtype + shape + little-endian bytes
+
+  // Typed access; throws motion::Error naming the record when the dtype does not match.
+  FloatArray floats() const;
+  Array<int32_t> ints() const;
+  static Record joints(std::string name, const FloatArray& j);
+  static Record features(std::string name, const FloatArray& f);
+  static Record tokens(std::string name, const Array<int32_t>& t);
+};
+
+// Edited frame ranges that tools store in meta["edits"]: [{"frames": [a, b], "parts": [...]}]
+// (half-open frame ranges; parts empty = all parts).
+struct EditRange {
+  int64_t begin = 0, end = 0;
+  std::vector<std::string> parts;
+};
+std::vector<EditRange> record_edits(const Record& r);
+void add_record_edit(Record& r, const EditRange& e);
+
+// Writes records to a binary stream. The stream header is written before the first record.
+class RecordWriter {
+ public:
+  explicit RecordWriter(std::ostream& out);
+  void write(const Record& r);
+  void flush();
+
+ private:
+  std::ostream& out_;
+  bool header_written_ = false;
+};
+
+// Reads records from a binary stream. `what` names the source ("<stdin>", a path) in errors,
+// which also give the record index and name: "'x.bipo': record 3 ('000021'): truncated
+// payload: expected 1200 bytes, got 17".
+class RecordReader {
+ public:
+  RecordReader(std::istream& in, std::string what);
+  std::optional<Record> next();
+  int64_t index() const { return index_; }
+
+ private:
+  std::istream& in_;
+  std::string what_;
+  int64_t index_ = 0;
+  bool header_read_ = false;
+};
+
+// True when the bytes start with the stream magic.
+bool is_record_stream(const uint8_t* data, size_t size);
+
+// Opens any input an app accepts and yields records: a .npy file (kind from shape: [T, J, 3]
+// joints, [T, D] features), a HumanML3D-layout dataset folder (features of every clip of
+// the split, with captions), a record-stream file, or "-" (stdin: stream or .npy image).
+class RecordSource {
+ public:
+  explicit RecordSource(const std::string& path, const std::string& split = "all");
+  ~RecordSource();
+  std::optional<Record> next();
+  const std::string& what() const { return what_; }
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  std::string what_;
+};
+
+// Writes records to "-" (stdout stream), a stream file, or a .npy (exactly one record) chosen by
+// the extension. File outputs are atomic: nothing is left at `path` unless close() succeeds.
+class RecordSink {
+ public:
+  explicit RecordSink(const std::string& path);
+  ~RecordSink();
+  void write(const Record& r);
+  void close();  // commits the file; throws on error
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace motion

@@ -1,0 +1,55 @@
+// Skeleton descriptions (HumanML3D's 22-joint SMPL body, KIT-ML's 21 joints) and kinematics.
+//
+// A skeleton is data: every function that depends on the joint set takes a Skeleton, and no
+// function branches on which dataset it is.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <array>
+#include <string>
+#include <vector>
+
+#include "motion/array.h"
+
+namespace motion {
+
+struct Skeleton {
+  std::string name;                           // "t2m" (HumanML3D) or "kit"
+  int n_joints = 0;
+  std::vector<std::string> joint_names;       // [n_joints]
+  std::vector<int> parents;                   // [n_joints], -1 for the root
+  std::vector<Eigen::Vector3d> raw_offsets;   // [n_joints] unit rest directions parent -> joint
+  std::vector<double> bone_lengths;           // [n_joints] target lengths (m), 0 for the root
+  std::vector<std::vector<int>> chains;       // kinematic chains in FK/IK order
+  std::array<int, 4> face_joints{};           // r_hip, l_hip, r_shoulder, l_shoulder
+  std::array<int, 2> foot_left{};             // ankle, foot
+  std::array<int, 2> foot_right{};
+  int leg_idx1 = 0, leg_idx2 = 0;             // bones whose lengths give the retarget scale
+  std::vector<std::pair<int, int>> mirror_pairs;  // (right joint, left joint)
+  double fps = 20.0;                          // native frame rate of the dataset
+
+  // 4 + 3(J-1) + 6(J-1) + 3J + 4: 263 for t2m, 251 for kit.
+  int feature_dim() const { return 4 + 12 * n_joints - 5; }
+  // Target offset of joint j: raw_offsets[j] * bone_lengths[j].
+  Eigen::Vector3d offset(int j) const { return raw_offsets[j] * bone_lengths[j]; }
+  // The joint that mirroring maps j to (j itself on the mid-line).
+  int mirror_of(int j) const;
+
+  static const Skeleton& t2m();
+  static const Skeleton& kit();
+  // The skeleton with this feature dim (263 or 251) or joint count (22 or 21); throws otherwise.
+  static const Skeleton& by_feature_dim(int dim);
+  static const Skeleton& by_joint_count(int n_joints);
+};
+
+// Quaternions are w first, Hamilton product, as HumanML3D's common/quaternion.py.
+// Eigen::Quaterniond stores (x, y, z, w) internally but its constructor takes (w, x, y, z).
+
+// Forward kinematics: local joint rotations (rotation of the bone that ends at j, as
+// HumanML3D's IK defines them; entry 0 is the root rotation) + root positions -> joints.
+// local_rot: [T, J, 4] (w, x, y, z); root: [T, 3]. Returns [T, J, 3].
+DoubleArray forward_kinematics(const Skeleton& skel, const DoubleArray& local_rot,
+                               const DoubleArray& root_pos);
+
+}  // namespace motion
