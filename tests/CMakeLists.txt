@@ -54,3 +54,13 @@ if(BIPO_BUILD_APPS)
     include(${f})
   endforeach()
 endif()
+
+# The renderer (motion_render, OpenCV) has its own test binary.
+file(GLOB RENDER_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/render/*_test.cpp)
+if(RENDER_TEST_SOURCES)
+  add_executable(render_tests ${RENDER_TEST_SOURCES})
+  target_link_libraries(render_tests PRIVATE test_common motion_render opencv_core
+    opencv_imgcodecs opencv_videoio)
+  target_include_directories(render_tests SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
+  catch_discover_tests(render_tests TEST_PREFIX "render/" PROPERTIES SKIP_RETURN_CODE ${BIPO_SKIP_CODE})
+endif()
