@@ -122,6 +122,7 @@ int color_height(const Image& img, cv::Rect r, cv::Vec3b bgr, int tol) {
 }
 
 const cv::Vec3b kRightLeg{40, 40, 215}, kLeftLeg{205, 95, 25}, kEdit{200, 20, 200};
+const cv::Vec3b kEditRight{150, 0, 160}, kEditLeft{235, 130, 240};
 
 std::string read_text(const std::string& path) {
   std::ifstream in(path);
@@ -330,6 +331,7 @@ TEST_CASE("Renderer draws both sides in their colours and moves with the motion"
   CHECK(count_color(a, all, kRightLeg, 12) > 20);
   CHECK(count_color(a, all, kLeftLeg, 12) > 20);
   CHECK(count_color(a, all, kEdit, 40) == 0);
+  CHECK(count_color(a, all, kEditLeft, 20) == 0);
   CHECK(a.data != b.data);
   // Drawing is deterministic.
   Image a2;
@@ -342,25 +344,32 @@ TEST_CASE("Renderer draws edited frames in the edit colour", "[render]") {
   c.edits.push_back({5, 10, {"R_Leg", "l_leg"}});
   Renderer r({c}, small_opts(192, 192));
   const cv::Rect view(0, 0, 192, 150);  // above the footer and timeline
+  auto n_edit = [&](const Image& img) {
+    return count_color(img, view, kEdit, 12) + count_color(img, view, kEditRight, 12) +
+           count_color(img, view, kEditLeft, 12);
+  };
   Image before, inside, after;
   r.draw_frame(2, &before);
   r.draw_frame(7, &inside);
   r.draw_frame(15, &after);
-  CHECK(count_color(before, view, kEdit, 12) == 0);
-  CHECK(count_color(after, view, kEdit, 12) == 0);
-  CHECK(count_color(inside, view, kEdit, 12) > 20);
-  // Both legs are edited, so neither leg colour is left; the arms keep theirs.
+  CHECK(n_edit(before) == 0);
+  CHECK(n_edit(after) == 0);
+  // Both legs are edited: each in its side's edit shade, and neither leg colour is left; the
+  // arms keep theirs.
+  CHECK(count_color(inside, view, kEditRight, 12) > 10);
+  CHECK(count_color(inside, view, kEditLeft, 12) > 10);
   CHECK(count_color(inside, view, kRightLeg, 12) == 0);
   CHECK(count_color(inside, view, kLeftLeg, 12) == 0);
   CHECK(count_color(inside, view, cv::Vec3b(0, 140, 255), 12) > 0);
-  // An edit with no parts covers the whole body.
+  // An edit with no parts covers the whole body (and the trajectory).
   c.edits = {{0, 20, {}}};
   Renderer all({c}, small_opts(192, 192));
   Image img;
   all.draw_frame(3, &img);
   CHECK(count_color(img, view, kRightLeg, 12) == 0);
   CHECK(count_color(img, view, cv::Vec3b(0, 140, 255), 12) == 0);
-  CHECK(count_color(img, view, kEdit, 12) > 40);
+  CHECK(count_color(img, view, kEdit, 12) > 10);
+  CHECK(n_edit(img) > 40);
 }
 
 TEST_CASE("Shorter clips hold their last frame in the grid", "[render]") {

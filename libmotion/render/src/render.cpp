@@ -40,6 +40,9 @@ constexpr uint8_t kAllParts = (1u << kNumParts) - 1;
 const cv::Scalar kChainColors[] = {{40, 40, 215}, {205, 95, 25}, {75, 75, 75},
                                    {0, 140, 255}, {215, 175, 0}};
 const cv::Scalar kEditColor{200, 20, 200};
+// Edited chains stay told apart by side: right deep magenta, left light pink, spine magenta.
+const cv::Scalar kEditChainColors[] = {{150, 0, 160}, {235, 130, 240}, {200, 20, 200},
+                                       {150, 0, 160}, {235, 130, 240}};
 const cv::Scalar kBackgroundTop{250, 250, 250};
 const cv::Scalar kBackgroundBottom{232, 232, 232};
 const cv::Scalar kGridColor{180, 180, 180};
@@ -753,7 +756,7 @@ void Renderer::Impl::draw_cell(const ClipView& v, int64_t t, cv::Mat& cell) {
             [](const Bone& x, const Bone& y) { return x.depth > y.depth; });
   for (const Bone& b : bones) {
     const bool edited = edit & (1u << (b.chain + 1));
-    const cv::Scalar col = edited ? kEditColor : kChainColors[b.chain % 5];
+    const cv::Scalar col = edited ? kEditChainColors[b.chain % 5] : kChainColors[b.chain % 5];
     const int th = std::clamp(static_cast<int>(std::lround(bone_px * v.cam_dist / b.depth)), 1,
                               4 * bone_px);
     cv::line(cell, fixed_pt(b.a), fixed_pt(b.b), col, th, cv::LINE_AA, kShift);

@@ -4,7 +4,8 @@
 // The scene is a perspective view from an elevated 3/4 angle in front of the body: a ground
 // grid, the root trajectory on the ground, the skeleton's five kinematic chains in their own
 // colours (right side warm, left side cool, spine grey), the caption and a frame counter.
-// Frames that a clip's edit ranges cover draw the edited parts in the edit colour (magenta).
+// Frames that a clip's edit ranges cover draw the edited parts in the edit colours (magenta
+// shades: right side deep, left side light, spine in between).
 #pragma once
 
 #include <cstdint>
