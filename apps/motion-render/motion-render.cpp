@@ -37,6 +37,7 @@ int main(int argc, char** argv) {
     std::string caption;
     motion::RenderOptions opt;
     bool no_trajectory = false;
+    int64_t limit = 0;
     cli.add_option("inputs", inputs, ".npy files or record streams ('-' = stdin)")->required();
     cli.add_option("-o,--output", output, "output .mp4 (video) or .png (filmstrip)")->required();
     cli.add_option("--size", size, "cell size WIDTHxHEIGHT (even)")->capture_default_str();
@@ -47,6 +48,8 @@ int main(int argc, char** argv) {
     cli.add_option("--frames", opt.filmstrip_frames, "PNG: frames per record")
         ->capture_default_str();
     cli.add_option("--camera", camera, "auto, follow or fixed")->capture_default_str();
+    cli.add_option("--limit", limit, "render at most the first N records (0 = all)")
+        ->check(CLI::NonNegativeNumber);
     cli.add_flag("--no-trajectory", no_trajectory, "do not draw the root path");
     cli.add_option("--encoder", encoder, "auto, opencv or ffmpeg")->capture_default_str();
     cli.footer(kFooter);
@@ -66,18 +69,18 @@ int main(int argc, char** argv) {
 
     std::vector<motion::RenderClip> clips;
     for (const auto& in : inputs) {
+      if (limit > 0 && static_cast<int64_t>(clips.size()) >= limit) break;
       motion::RecordSource src(in);
       int64_t index = 0;
-      while (auto rec = src.next()) {
-        try {
-          clips.push_back(motion::clip_from_record(*rec));
-        } catch (const std::exception& e) {
-          throw motion::Error(fmt::format("'{}': record {}: {}", src.what(), index, e.what()));
-        }
+      while (limit == 0 || static_cast<int64_t>(clips.size()) < limit) {
+        auto rec = src.next();
+        if (!rec) break;
+        clips.push_back(motion::clip_from_record(
+            *rec, fmt::format("'{}': record {} ('{}')", src.what(), index, rec->name)));
         if (clips.back().caption.empty()) clips.back().caption = caption;
         ++index;
       }
-      if (index == 0) throw motion::Error(fmt::format("'{}': no records", src.what()));
+      if (index == 0 && limit == 0) throw motion::Error(fmt::format("'{}': no records", src.what()));
     }
     const int64_t n = motion::render_to_file(std::move(clips), opt, output);
     fmt::print(stderr, "{}: wrote {} ({} frames)\n", kTool, output, n);

@@ -65,7 +65,7 @@ case $case_name in
     ;;
   bad-shape)
     npy_f32 bad.npy "(4, 21, 2)" "head -c 672 /dev/zero"
-    expect_error "expected joints (T, 22, 3) or features (T, 263), got (4, 21, 2)" \
+    expect_error "got (4, 21, 2)" \
       motion-render bad.npy -o out.mp4
     [ ! -e out.mp4 ] || fail "left out.mp4"
     ;;

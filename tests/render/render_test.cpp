@@ -484,3 +484,14 @@ TEST_CASE("Render errors leave no output behind", "[render]") {
   for (const auto& e : fs::directory_iterator(dir)) (void)e, ++n_files;
   CHECK(n_files == 1);  // keep.mp4 only
 }
+
+TEST_CASE("Joints in millimetres render like joints in metres", "[render]") {
+  RenderClip m = walk_clip(10), mm = walk_clip(10);
+  for (float& x : mm.joints.data) x *= 1000.0f;
+  Renderer a({m}, small_opts()), b({mm}, small_opts());
+  Image ia, ib;
+  a.draw_frame(5, &ia);
+  b.draw_frame(5, &ib);
+  // Equal up to float rounding of the scaled coordinates.
+  CHECK(cv::norm(as_mat(ia), as_mat(ib), cv::NORM_L1) < 0.002 * 255 * ia.numel());
+}

@@ -315,9 +315,9 @@ class TempPath {
 
 // ---------------------------------------------------------------------------------------------
 
-void check_render_clip(const RenderClip& clip) {
+void check_render_clip(const RenderClip& clip, const std::string& what_in) {
   const auto& j = clip.joints;
-  const std::string what = fmt::format("clip '{}'", clip.name);
+  const std::string what = what_in.empty() ? fmt::format("clip '{}'", clip.name) : what_in;
   if (j.ndim() != 3 || j.dim(2) != 3 || j.dim(0) < 1)
     throw Error(fmt::format("{}: expected joints (T >= 1, J, 3), got {}", what,
                             shape_str(j.shape)));
@@ -353,8 +353,8 @@ void check_render_clip(const RenderClip& clip) {
   }
 }
 
-RenderClip clip_from_record(const Record& r) {
-  const std::string what = fmt::format("record '{}'", r.name);
+RenderClip clip_from_record(const Record& r, const std::string& what_in) {
+  const std::string what = what_in.empty() ? fmt::format("record '{}'", r.name) : what_in;
   RenderClip clip;
   clip.name = r.name;
   if (!r.captions.empty()) clip.caption = r.captions.front();
@@ -396,7 +396,7 @@ RenderClip clip_from_record(const Record& r) {
     throw Error(fmt::format("{}: cannot render a '{}' record (expected joints or features)", what,
                             record_kind_name(r.kind)));
   }
-  check_render_clip(clip);
+  check_render_clip(clip, what);
   return clip;
 }
 
@@ -483,6 +483,7 @@ struct ClipView {
   Vec3 grid_center{0, 0, 0};
   double grid_radius = 3.0;
   double cam_dist = 3.0;
+  double unit = 1.0;             // data units per metre (1000 for millimetres)
   bool follow = false;
   std::vector<Vec3> targets;    // [T] follow targets (follow mode only)
   bool has_edits = false;
@@ -542,10 +543,26 @@ std::vector<double> smooth(const std::vector<double>& x, int r) {
 }  // namespace
 
 void Renderer::Impl::setup_clip(ClipView& v) {
-  const auto& J = v.clip.joints;
+  auto& J = v.clip.joints;
   const int n_j = v.skel->n_joints;
   const int64_t T = v.n_frames;
   const auto& chains = v.skel->chains;
+
+  // Units: the scene (grid step, head size, margins) is in metres. Data in other units (KIT-ML
+  // is in millimetres) is scaled by the power of ten that makes the leg (the right-leg chain
+  // below the hip, ~0.9 m) about a metre.
+  if (!chains.empty() && chains[0].size() >= 3) {
+    double leg = 0;
+    const int64_t n = std::min<int64_t>(T, 10);
+    for (int64_t t = 0; t < n; ++t)
+      for (size_t i = 1; i + 1 < chains[0].size(); ++i)
+        leg += (joint(v, t, chains[0][i + 1]) - joint(v, t, chains[0][i])).norm() / n;
+    if (leg > 0 && std::isfinite(leg)) {
+      v.unit = std::pow(10.0, std::round(std::log10(leg / 0.9)));
+      if (v.unit != 1.0)
+        for (float& x : J.data) x = static_cast<float>(x / v.unit);
+    }
+  }
 
   // Floor and body extent.
   double floor = 1e30, top = -1e30;
@@ -885,6 +902,21 @@ Renderer::Renderer(std::vector<RenderClip> clips, const RenderOptions& opt)
     m.cell_bg.row(y).setTo(mix(kBackgroundTop, kBackgroundBottom, static_cast<double>(y) / H));
 }
 
+namespace {
+// Video frames stay below 8192 pixels on a side (H.264 level limits, memory).
+void check_video_size(const RenderOptions& opt, const GridShape& grid) {
+  constexpr int64_t kMaxSide = 8192;
+  if (static_cast<int64_t>(grid.cols) * opt.width > kMaxSide ||
+      static_cast<int64_t>(grid.rows) * opt.height > kMaxSide)
+    throw Error(fmt::format(
+        "a {}x{} grid of {}x{} cells is {}x{} pixels, more than {} on a side; render fewer "
+        "clips or smaller cells",
+        grid.rows, grid.cols, opt.width, opt.height,
+        static_cast<int64_t>(grid.cols) * opt.width,
+        static_cast<int64_t>(grid.rows) * opt.height, kMaxSide));
+}
+}  // namespace
+
 Renderer::~Renderer() = default;
 
 int64_t Renderer::n_frames() const { return impl_->n_frames; }
@@ -920,6 +952,7 @@ void Renderer::draw_frame(int64_t t, Image* out) {
   Impl& m = *impl_;
   if (t < 0 || t >= m.n_frames)
     throw Error(fmt::format("frame {} out of range [0, {})", t, m.n_frames));
+  check_video_size(m.opt, m.grid);
   m.canvas.create(frame_height(), frame_width(), CV_8UC3);
   draw_grid_frame(m, t, m.canvas);
   to_image(m.canvas, out);
@@ -928,6 +961,10 @@ void Renderer::draw_frame(int64_t t, Image* out) {
 void Renderer::draw_filmstrip(Image* out) {
   Impl& m = *impl_;
   const int N = m.opt.filmstrip_frames, W = m.opt.width, H = m.opt.height;
+  if (static_cast<int64_t>(N) * W > 32768 || static_cast<int64_t>(m.views.size()) * H > 32768)
+    throw Error(fmt::format("a filmstrip of {} clips x {} frames of {}x{} is too large (over "
+                            "32768 pixels on a side)",
+                            m.views.size(), N, W, H));
   cv::Mat img(m.title_h + static_cast<int>(m.views.size()) * H, N * W, CV_8UC3,
               cv::Scalar(255, 255, 255));
   m.draw_title(img);
@@ -947,6 +984,7 @@ void Renderer::draw_filmstrip(Image* out) {
 void Renderer::write_video(const std::string& path) {
   Impl& m = *impl_;
   check_render_output(path);
+  check_video_size(m.opt, m.grid);
   TempPath tmp(path);
   const cv::Size size(frame_width(), frame_height());
   std::unique_ptr<FrameSink> sink;

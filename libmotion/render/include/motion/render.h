@@ -22,7 +22,9 @@ namespace motion {
 // One motion to draw.
 struct RenderClip {
   std::string name;                    // drawn in the cell; names the clip in errors
-  FloatArray joints;                   // [T, J, 3] metres, Y up, T >= 1
+  // [T, J, 3], Y up, T >= 1; metres, or any power-of-ten unit (KIT-ML's millimetres): the
+  // scene is scaled so that the legs measure about a metre.
+  FloatArray joints;
   const Skeleton* skeleton = nullptr;  // nullptr: Skeleton::by_joint_count(J)
   std::string caption;                 // word-wrapped at the top of the cell
   // Half-open frame ranges [begin, end). Part names are the body parts of motion/parts.h
@@ -30,15 +32,16 @@ struct RenderClip {
   std::vector<EditRange> edits;
 };
 
-// Throws motion::Error("clip '<name>': ...") unless the joints are [T >= 1, J, 3] with the
-// skeleton's J (22 or 21), every value finite, and every edit part name is known.
-void check_render_clip(const RenderClip& clip);
+// Throws motion::Error("<what>: ...") unless the joints are [T >= 1, J, 3] with the skeleton's
+// J (22 or 21), every value finite, and every edit part name is known. `what` names the clip in
+// the message; empty = "clip '<name>'".
+void check_render_clip(const RenderClip& clip, const std::string& what = "");
 
 // A record of joints or unnormalized features (recovered to joints with recover_joints) as a
 // clip: its first caption and meta["edits"]. Throws motion::Error naming the record for other
 // kinds, normalized features and wrong shapes ("expected joints (T, 22, 3) or features
-// (T, 263), got (10, 21, 2)").
-RenderClip clip_from_record(const Record& record);
+// (T, 263), got (10, 21, 2)"). `what` names the record in messages; empty = "record '<name>'".
+RenderClip clip_from_record(const Record& record, const std::string& what = "");
 
 enum class CameraMode {
   kAuto,    // kFixed when the whole trajectory fits in a view not much wider than kFollow's
@@ -98,10 +101,12 @@ class Renderer {
   int frame_width() const;   // cols * width
   int frame_height() const;  // title band + rows * height
 
-  // Frame t (0 <= t < n_frames()) of the whole grid.
+  // Frame t (0 <= t < n_frames()) of the whole grid. Video frames are at most 8192 pixels on
+  // a side: draw_frame and write_video throw motion::Error for larger grids.
   void draw_frame(int64_t t, Image* out);
   // The PNG contact sheet: one row per clip, filmstrip_frames columns of evenly spaced frames
-  // of that clip (first to last), under the title band.
+  // of that clip (first to last; the middle one for 1 frame), under the title band. At most
+  // 32768 pixels on a side (throws).
   void draw_filmstrip(Image* out);
 
   // Writes the video (H.264 MP4) to `path` through a temporary file in the same folder that
