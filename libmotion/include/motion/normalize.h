@@ -2,6 +2,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "motion/array.h"
 #include "motion/parts.h"
@@ -24,8 +25,9 @@ struct Normalizer {
   Normalizer with_feat_bias(double feat_bias = 5.0) const;
 };
 
-// Accumulates HumanML3D's statistics over clips (cal_mean_variance): mean and std over all rows
-// of all clips (float64 sums), then std averaged within each of the 7 feature groups.
+// Accumulates HumanML3D's statistics over clips (cal_mean_variance): mean and population std
+// (ddof 0) over all rows of all clips (float64, numerically stable merging), then std averaged
+// within each of the 7 feature groups of spec 4.11 (for D = 12 J - 1, J joints).
 class StatsAccumulator {
  public:
   explicit StatsAccumulator(int feature_dim = 263);
@@ -36,7 +38,7 @@ class StatsAccumulator {
  private:
   int dim_;
   int64_t n_rows_ = 0;
-  std::vector<double> sum_, sum_sq_;
+  std::vector<double> mean_, m2_;  // running mean and sum of squared deviations (Chan et al.)
 };
 
 }  // namespace motion

@@ -28,6 +28,9 @@ struct Skeleton {
   int leg_idx1 = 0, leg_idx2 = 0;             // bones whose lengths give the retarget scale
   std::vector<std::pair<int, int>> mirror_pairs;  // (right joint, left joint)
   double fps = 20.0;                          // native frame rate of the dataset
+  // Foot contact threshold on the squared per-frame displacement of a foot joint (units^2):
+  // 0.002 m^2 for t2m, 0.05 for KIT (HumanML3D's KIT processing, KIT data in millimetres).
+  double feet_threshold = 0.002;
 
   // 4 + 3(J-1) + 6(J-1) + 3J + 4: 263 for t2m, 251 for kit.
   int feature_dim() const { return 4 + 12 * n_joints - 5; }
@@ -35,6 +38,14 @@ struct Skeleton {
   Eigen::Vector3d offset(int j) const { return raw_offsets[j] * bone_lengths[j]; }
   // The joint that mirroring maps j to (j itself on the mid-line).
   int mirror_of(int j) const;
+  // mirror_of() for every joint: [n_joints].
+  std::vector<int> mirror_permutation() const;
+  // A copy whose left/right bone lengths are replaced by their average (names get a
+  // "_symmetric" suffix). With it, feature extraction is exactly mirror-equivariant (spec 7.4).
+  Skeleton with_symmetric_lengths() const;
+  // Checks sizes, parents vs chains, index ranges, unit raw offsets and mirror consistency
+  // (mirror of raw_offset[j] == raw_offset[mirror_of(j)]). Throws motion::Error naming the field.
+  void validate() const;
 
   static const Skeleton& t2m();
   static const Skeleton& kit();
@@ -51,5 +62,19 @@ struct Skeleton {
 // local_rot: [T, J, 4] (w, x, y, z); root: [T, 3]. Returns [T, J, 3].
 DoubleArray forward_kinematics(const Skeleton& skel, const DoubleArray& local_rot,
                                const DoubleArray& root_pos);
+
+// Inverse kinematics as HumanML3D's `inverse_kinematics_np`: joints [T, J, 3] -> local rotations
+// [T, J, 4]. Entry 0 is the root rotation r[t] = qbetween(forward[t], +Z) from the IK facing
+// vector (face joints unpacked in the reference's (l_hip, r_hip, sdr_r, sdr_l) order, see spec
+// 4.6), Gaussian-smoothed over time when `smooth_forward`, and r[0] forced to the identity.
+// forward_kinematics(skel, inverse_kinematics(skel, P), P[:, 0]) rebuilds P with the skeleton's
+// bone lengths and P's bone directions. Throws motion::Error on a degenerate pose.
+DoubleArray inverse_kinematics(const Skeleton& skel, const DoubleArray& joints,
+                               bool smooth_forward = false);
+
+// Forward kinematics from 6D rotations (`forward_kinematics_cont6d`): cont6d [T, J, 6] with
+// entry 0 the root rotation; root [T, 3]. Returns [T, J, 3].
+DoubleArray forward_kinematics_cont6d(const Skeleton& skel, const DoubleArray& cont6d,
+                                      const DoubleArray& root_pos);
 
 }  // namespace motion
