@@ -103,7 +103,10 @@ DoubleArray mirror_joints(const DoubleArray& joints, const Skeleton& skel) {
   return mirror_joints_impl(joints, skel);
 }
 
-FloatArray mirror_features(const FloatArray& feats, const Skeleton& skel) {
+namespace {
+
+template <typename T>
+Array<T> mirror_features_impl(const Array<T>& feats, const Skeleton& skel) {
   const int J = skel.n_joints;
   const int D = skel.feature_dim();
   if (feats.ndim() < 2 || feats.shape.back() != D)
@@ -112,27 +115,27 @@ FloatArray mirror_features(const FloatArray& feats, const Skeleton& skel) {
   const std::vector<int> perm = skel.mirror_permutation();
   const int rot0 = 4 + 3 * (J - 1), vel0 = 4 + 9 * (J - 1), foot0 = D - 4;
   // M R M on the two stored columns of a rotation: (+, -, -, -, +, +).
-  const float rot_sign[6] = {1, -1, -1, -1, 1, 1};
-  FloatArray out(feats.shape);
+  const T rot_sign[6] = {1, -1, -1, -1, 1, 1};
+  Array<T> out(feats.shape);
   const int64_t rows = feats.numel() / D;
   for (int64_t r = 0; r < rows; ++r) {
-    const float* in = feats.ptr() + r * D;
-    float* o = out.ptr() + r * D;
+    const T* in = feats.ptr() + r * D;
+    T* o = out.ptr() + r * D;
     o[0] = -in[0];
     o[1] = -in[1];
     o[2] = in[2];
     o[3] = in[3];
     for (int j = 1; j < J; ++j) {
       const int s = perm[j];
-      const float* ric = in + 4 + 3 * (s - 1);
+      const T* ric = in + 4 + 3 * (s - 1);
       o[4 + 3 * (j - 1)] = -ric[0];
       o[5 + 3 * (j - 1)] = ric[1];
       o[6 + 3 * (j - 1)] = ric[2];
-      const float* rot = in + rot0 + 6 * (s - 1);
+      const T* rot = in + rot0 + 6 * (s - 1);
       for (int k = 0; k < 6; ++k) o[rot0 + 6 * (j - 1) + k] = rot_sign[k] * rot[k];
     }
     for (int j = 0; j < J; ++j) {
-      const float* v = in + vel0 + 3 * perm[j];
+      const T* v = in + vel0 + 3 * perm[j];
       o[vel0 + 3 * j] = -v[0];
       o[vel0 + 3 * j + 1] = v[1];
       o[vel0 + 3 * j + 2] = v[2];
@@ -143,6 +146,15 @@ FloatArray mirror_features(const FloatArray& feats, const Skeleton& skel) {
     o[foot0 + 3] = in[foot0 + 1];
   }
   return out;
+}
+
+}  // namespace
+
+FloatArray mirror_features(const FloatArray& feats, const Skeleton& skel) {
+  return mirror_features_impl(feats, skel);
+}
+DoubleArray mirror_features(const DoubleArray& feats, const Skeleton& skel) {
+  return mirror_features_impl(feats, skel);
 }
 
 std::string mirror_caption(const std::string& text) {

@@ -12,10 +12,17 @@ namespace motion {
 FloatArray mirror_joints(const FloatArray& joints, const Skeleton& skel = Skeleton::t2m());
 DoubleArray mirror_joints(const DoubleArray& joints, const Skeleton& skel = Skeleton::t2m());
 // The exact involution of spec 7.4 on [N, D] features.
+// feats: [..., D] with the skeleton's D; any leading dims.
 FloatArray mirror_features(const FloatArray& feats, const Skeleton& skel = Skeleton::t2m());
+DoubleArray mirror_features(const DoubleArray& feats, const Skeleton& skel = Skeleton::t2m());
 // Swaps left/right, clockwise/counterclockwise (anticlockwise, counter-clockwise) and the other
 // direction words, keeping case and punctuation: "Turns LEFT, then right." ->
 // "Turns RIGHT, then left.". Works on the caption field and on `word/POS` token fields.
+// Swapped: left/right, leftward(s)/rightward(s), leftmost/rightmost, lefthand(ed)/righthand(ed),
+// leftside/rightside, clockwise/counterclockwise; anticlockwise, anti-clockwise,
+// counter-clockwise and "counter clockwise" become clockwise. "right away", "right now" and
+// "all right" are kept. Other senses of the words ("he left the room") cannot be told apart
+// without a parser and are swapped too.
 std::string mirror_caption(const std::string& text);
 
 }  // namespace motion
