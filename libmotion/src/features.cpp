@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 
 #include "internal.h"
@@ -46,13 +48,20 @@ void gaussian_filter_nearest(const double* in, double* out, int n, int stride, d
   for (int i = 0; i < n; ++i) pad[r + i] = in[static_cast<int64_t>(i) * stride];
   for (int i = 0; i < r; ++i) pad[r + n + i] = in[static_cast<int64_t>(n - 1) * stride];
   const double* w = k.w.data();
-  for (int i = 0; i < n; ++i) {
-    const double* c = pad.data() + r + i;
-    // Folded symmetric kernel, the summation SciPy's correlate1d uses for symmetric weights.
-    double acc = c[0] * w[0];
-    for (int j = 1; j <= r; ++j) acc += (c[j] + c[-j]) * w[j];
-    out[static_cast<int64_t>(i) * stride] = acc;
+  // Each output sums c0 w0 + (c1 + c-1) w1 + ... in that order, as SciPy's correlate1d does for
+  // symmetric weights; looping over the outputs innermost keeps that order and vectorises.
+  thread_local std::vector<double> acc;
+  acc.resize(n);
+  const double* c = pad.data() + r;
+  for (int i = 0; i < n; ++i) acc[i] = c[i] * w[0];
+  for (int j = 1; j <= r; ++j) {
+    const double wj = w[j];
+    const double* hi = c + j;
+    const double* lo = c - j;
+    double* a = acc.data();
+    for (int i = 0; i < n; ++i) a[i] += (hi[i] + lo[i]) * wj;
   }
+  for (int i = 0; i < n; ++i) out[static_cast<int64_t>(i) * stride] = acc[i];
 }
 
 void ik_root_rotations(const Skeleton& skel, const double* P, int T, bool smooth, Quat* r,
@@ -77,9 +86,10 @@ void ik_root_rotations(const Skeleton& skel, const double* P, int T, bool smooth
   }
   const double* src = f;
   if (smooth) {
+    // f = (0, 1, 0) x across has y == 0 exactly, so only x and z need the filter.
     gaussian_filter_nearest(f, fs, T, 3, 20.0);
-    gaussian_filter_nearest(f + 1, fs + 1, T, 3, 20.0);
     gaussian_filter_nearest(f + 2, fs + 2, T, 3, 20.0);
+    for (int t = 0; t < T; ++t) fs[3 * t + 1] = f[3 * t + 1];
     src = fs;
   }
   for (int t = 0; t < T; ++t) {
@@ -101,11 +111,33 @@ struct Workspace {
   std::vector<double> g;  // [T, J, 3] positions being canonicalised, then global positions G
   std::vector<Quat> r;    // [T] root rotations
   std::vector<double> scratch;
+  std::vector<V3> raw;    // [J] raw offsets
 };
 
 Workspace& workspace() {
   thread_local Workspace w;
   return w;
+}
+
+// True when every value is finite: the exponent bits are not all ones. Branch free so that it
+// vectorises; the slow search for the first bad value runs only on failure.
+inline bool all_finite(const float* p, int64_t n) {
+  uint32_t bad = 0;
+  for (int64_t i = 0; i < n; ++i) {
+    uint32_t b;
+    std::memcpy(&b, p + i, 4);
+    bad |= static_cast<uint32_t>((b & 0x7f800000u) == 0x7f800000u);
+  }
+  return bad == 0;
+}
+inline bool all_finite(const double* p, int64_t n) {
+  uint64_t bad = 0;
+  for (int64_t i = 0; i < n; ++i) {
+    uint64_t b;
+    std::memcpy(&b, p + i, 8);
+    bad |= static_cast<uint64_t>((b & 0x7ff0000000000000ull) == 0x7ff0000000000000ull);
+  }
+  return bad == 0;
 }
 
 template <typename In>
@@ -114,6 +146,7 @@ void check_joints_impl(const Array<In>& a, const Skeleton& skel, const std::stri
   if (a.ndim() != 3 || a.dim(1) != skel.n_joints || a.dim(2) != 3 || a.dim(0) < min_frames)
     throw Error(fmt::format("{}: expected joints [T, {}, 3] with T >= {} ({} skeleton), got {}",
                             what, skel.n_joints, min_frames, skel.name, shape_str(a.shape)));
+  if (all_finite(a.ptr(), a.numel())) return;
   for (int64_t i = 0; i < a.numel(); ++i)
     if (!std::isfinite(static_cast<double>(a.data[i]))) {
       const int64_t per = skel.n_joints * 3;
@@ -128,6 +161,7 @@ void check_features_impl(const Array<In>& a, const Skeleton& skel, const std::st
   if (a.ndim() != 2 || a.dim(1) != D || a.dim(0) < 1)
     throw Error(fmt::format("{}: expected features [N, {}] with N >= 1 ({} skeleton), got {}",
                             what, D, skel.name, shape_str(a.shape)));
+  if (all_finite(a.ptr(), a.numel())) return;
   for (int64_t i = 0; i < a.numel(); ++i)
     if (!std::isfinite(static_cast<double>(a.data[i])))
       throw Error(fmt::format("{}: features contain a non-finite value {} at row {}, dim {}", what,
@@ -178,17 +212,12 @@ void extract_core(const Skeleton& skel, const In* P, int T, const FeatureOptions
     for (int64_t i = 0; i < T * JS; ++i) G[i] = static_cast<double>(P[i]);
   }
 
-  // 4.2 floor (global minimum), 4.3 frame-0 root xz at the origin.
+  // 4.2 floor (global minimum), 4.3 frame-0 root xz at the origin, 4.4 face +Z at frame 0 with
+  // the hips + shoulders "across" of process_file. The facing rotation is about +Y (the forward
+  // vector is horizontal), so all three steps are one pass: G = Ry(q0) (G - (ox, floor, oz)).
   double floor_y = std::numeric_limits<double>::infinity();
   for (int64_t i = 1; i < T * JS; i += 3) floor_y = std::min(floor_y, G[i]);
-  const double ox = G[0], oz = G[2];
-  for (int64_t i = 0; i < T * JS; i += 3) {
-    G[i] -= ox;
-    G[i + 1] -= floor_y;
-    G[i + 2] -= oz;
-  }
-
-  // 4.4 Face +Z at frame 0, with the hips + shoulders "across" of process_file.
+  detail::YRot q0;
   {
     const auto& fj = skel.face_joints;  // r_hip, l_hip, sdr_r, sdr_l
     V3 across = (load3(G + 3 * fj[0]) - load3(G + 3 * fj[1])) +
@@ -201,59 +230,80 @@ void extract_core(const Skeleton& skel, const In* P, int T, const FeatureOptions
     const double nf = norm(fwd);
     if (!(nf > 0)) throw Error("extract_features: frame 0: the facing direction is vertical");
     fwd = (1.0 / nf) * fwd;
-    const Quat q0 = qbetween(fwd, V3{0, 0, 1});
-    for (int64_t i = 0; i < T * JS; i += 3) store3(G + i, qrot(q0, load3(G + i)));
+    q0 = detail::yrot_of(qbetween(fwd, V3{0, 0, 1}));
+  }
+  {
+    const V3 origin{G[0], floor_y, G[2]};
+    for (int64_t i = 0; i < T * JS; i += 3) store3(G + i, detail::apply(q0, load3(G + i) - origin));
   }
 
   // 4.6 Root rotations from the smoothed IK facing, r[0] = identity.
   Quat* r = ws.r.data();
   detail::ik_root_rotations(skel, G, T, true, r, ws.scratch, "extract_features");
 
+  ws.raw.resize(J);
+  for (int j = 0; j < J; ++j)
+    ws.raw[j] = V3{skel.raw_offsets[j].x(), skel.raw_offsets[j].y(), skel.raw_offsets[j].z()};
+  const V3* raw = ws.raw.data();
   const double thr = opt.feet_threshold >= 0 ? opt.feet_threshold : skel.feet_threshold;
   const int ric0 = 4, rot0 = 4 + 3 * (J - 1), vel0 = 4 + 9 * (J - 1), foot0 = D - 4;
-  double row[512];
+  const int feet[4] = {skel.foot_left[0], skel.foot_left[1], skel.foot_right[0],
+                       skel.foot_right[1]};
+  // With the uniform skeleton every bone of G has its target length (to rounding), so the
+  // bone norms below need no square root.
+  const bool known_lengths = opt.uniform_skeleton;
+  const auto put3 = [](Out* p, V3 v) {
+    p[0] = static_cast<Out>(v.x);
+    p[1] = static_cast<Out>(v.y);
+    p[2] = static_cast<Out>(v.z);
+  };
   for (int t = 0; t + 1 < T; ++t) {
+    Out* row = out + static_cast<int64_t>(t) * D;
     const double* g = G + t * JS;
     const double* gn = g + JS;
     const Quat rt = r[t], rn = r[t + 1];
+    const detail::YRot yt = detail::yrot_of(rt);
     // 4.8 root velocities: linear in the heading frame of t+1, angular as asin of dq.y.
     const Quat dq = qmul(rn, qinv(rt));
-    row[0] = std::asin(std::clamp(dq.y, -1.0, 1.0));
-    const V3 v = qrot(rn, load3(gn) - load3(g));
-    row[1] = v.x;
-    row[2] = v.z;
-    row[3] = g[1];
+    row[0] = static_cast<Out>(std::asin(std::clamp(dq.y, -1.0, 1.0)));
+    const V3 v = detail::apply(detail::yrot_of(rn), load3(gn) - load3(g));
+    row[1] = static_cast<Out>(v.x);
+    row[2] = static_cast<Out>(v.z);
+    row[3] = static_cast<Out>(g[1]);
     // 4.9 ric: subtract this frame's root x and z (not y), rotate into the heading frame.
     const V3 root_xz{g[0], 0.0, g[2]};
-    for (int j = 1; j < J; ++j) store3(row + ric0 + 3 * (j - 1), qrot(rt, load3(g + 3 * j) - root_xz));
+    for (int j = 1; j < J; ++j)
+      put3(row + ric0 + 3 * (j - 1), detail::apply(yt, load3(g + 3 * j) - root_xz));
     // 4.7 local rotations of the bone ending at each joint, relative to the chain's parent
-    // rotation, which starts at r[t] in every chain (the arm chains too).
+    // rotation, which starts at r[t] in every chain (the arm chains too). qbetween is left
+    // unnormalised, (|v| + a.v, a x v): the 6D formula scales by 2/|q|^2, so the scale cancels.
     for (const auto& chain : skel.chains) {
       Quat R = rt;
       for (size_t i = 1; i < chain.size(); ++i) {
         const int a = chain[i - 1], b = chain[i];
-        V3 d = load3(g + 3 * b) - load3(g + 3 * a);
-        d = (1.0 / norm(d)) * d;
-        const Eigen::Vector3d& u = skel.raw_offsets[b];
-        const Quat gb = qbetween(V3{u.x(), u.y(), u.z()}, d);
-        detail::quat_to_cont6d(qmul(qinv(R), gb), row + rot0 + 6 * (b - 1));
+        const V3 d = load3(g + 3 * b) - load3(g + 3 * a);
+        const V3 c = cross(raw[b], d);
+        const double len = known_lengths ? skel.bone_lengths[b] : norm(d);
+        Quat gb{len + detail::dot(raw[b], d), c.x, c.y, c.z};
+        // Within ~1e-4 rad of exactly against the rest direction the cheap form loses precision.
+        if (!(gb.w > 1e-9 * len)) gb = qbetween(raw[b], d);
+        double c6[6];
+        detail::quat_to_cont6d(qmul(qinv(R), gb), c6);
+        Out* o6 = row + rot0 + 6 * (b - 1);
+        for (int k = 0; k < 6; ++k) o6[k] = static_cast<Out>(c6[k]);
         R = gb;
       }
     }
     // 4.10 local velocities with this frame's rotation.
     for (int j = 0; j < J; ++j)
-      store3(row + vel0 + 3 * j, qrot(rt, load3(gn + 3 * j) - load3(g + 3 * j)));
+      put3(row + vel0 + 3 * j, detail::apply(yt, load3(gn + 3 * j) - load3(g + 3 * j)));
     // 4.5 foot contacts: squared displacement strictly below the threshold.
-    const int feet[4] = {skel.foot_left[0], skel.foot_left[1], skel.foot_right[0],
-                         skel.foot_right[1]};
     for (int k = 0; k < 4; ++k) {
-      const double* a = g + 3 * feet[k];
-      const double* b = gn + 3 * feet[k];
-      const double dx = b[0] - a[0], dy = b[1] - a[1], dz = b[2] - a[2];
-      row[foot0 + k] = (dx * dx + dy * dy + dz * dz) < thr ? 1.0 : 0.0;
+      const double* pa = g + 3 * feet[k];
+      const double* pb = gn + 3 * feet[k];
+      const double dx = pb[0] - pa[0], dy = pb[1] - pa[1], dz = pb[2] - pa[2];
+      row[foot0 + k] = (dx * dx + dy * dy + dz * dz) < thr ? Out(1) : Out(0);
     }
-    Out* o = out + static_cast<int64_t>(t) * D;
-    for (int i = 0; i < D; ++i) o[i] = static_cast<Out>(row[i]);
   }
 }
 
@@ -280,10 +330,10 @@ Array<T> recover_impl(const Array<T>& f, const Skeleton& skel) {
   for (int64_t t = 0; t < N; ++t) {
     const T* row = f.ptr() + t * D;
     if (t > 0) a += static_cast<double>(row[-D]);
-    const Quat rq_inv{std::cos(a), 0.0, -std::sin(a), 0.0};
+    const detail::YRot rq_inv = detail::yrot_of(Quat{std::cos(a), 0.0, -std::sin(a), 0.0});
     if (t > 0) {
-      const V3 v = qrot(rq_inv, V3{static_cast<double>(row[1 - D]), 0.0,
-                                   static_cast<double>(row[2 - D])});
+      const V3 v = detail::apply(rq_inv, V3{static_cast<double>(row[1 - D]), 0.0,
+                                            static_cast<double>(row[2 - D])});
       px += v.x;
       pz += v.z;
     }
@@ -293,11 +343,10 @@ Array<T> recover_impl(const Array<T>& f, const Skeleton& skel) {
     o[2] = static_cast<T>(pz);
     for (int j = 1; j < J; ++j) {
       const T* ric = row + 4 + 3 * (j - 1);
-      const V3 p = qrot(rq_inv, V3{static_cast<double>(ric[0]), static_cast<double>(ric[1]),
-                                   static_cast<double>(ric[2])});
-      o[3 * j] = static_cast<T>(p.x + px);
-      o[3 * j + 1] = static_cast<T>(p.y);
-      o[3 * j + 2] = static_cast<T>(p.z + pz);
+      const double x = static_cast<double>(ric[0]), z = static_cast<double>(ric[2]);
+      o[3 * j] = static_cast<T>(rq_inv.c * x + rq_inv.s * z + px);
+      o[3 * j + 1] = ric[1];
+      o[3 * j + 2] = static_cast<T>(rq_inv.c * z - rq_inv.s * x + pz);
     }
   }
   return out;
@@ -334,10 +383,6 @@ void FeatureOptions::validate() const {
   if (!std::isfinite(feet_threshold))
     throw Error(fmt::format("FeatureOptions: feet_threshold must be finite, got {}",
                             feet_threshold));
-  if (skeleton->feature_dim() > 512)
-    throw Error(fmt::format("FeatureOptions: skeleton '{}' has {} feature dims, at most 512 are "
-                            "supported",
-                            skeleton->name, skeleton->feature_dim()));
 }
 
 FloatArray extract_features(const FloatArray& joints, const FeatureOptions& opt) {

@@ -81,6 +81,16 @@ inline void quat_to_cont6d(Quat q, double* out) {
   out[5] = s * (q.y * q.z + q.x * q.w);
 }
 
+// A rotation about +Y by angle θ, x' = c x + s z, z' = -s x + c z, with c = cos θ, s = sin θ.
+// Every root rotation of the pipeline is such a rotation, (cos θ/2, 0, sin θ/2, 0); applying
+// it this way costs 4 multiplies instead of qrot's 18.
+struct YRot {
+  double c = 1, s = 0;
+};
+// From a unit quaternion (w, 0, y, 0): c = w² - y², s = 2 w y.
+inline YRot yrot_of(Quat q) { return {q.w * q.w - q.y * q.y, 2 * q.w * q.y}; }
+inline V3 apply(YRot r, V3 v) { return {r.c * v.x + r.s * v.z, v.y, r.c * v.z - r.s * v.x}; }
+
 // 3x3 row-major rotation from the 6D encoding: x = unit(first 3), z = unit(x × last 3),
 // y = z × x, columns [x y z] (cont6d_to_matrix).
 struct Mat3 {

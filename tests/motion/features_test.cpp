@@ -209,3 +209,27 @@ TEST_CASE("extract_features rejects bad input with the expected and actual shape
   bad.skeleton = nullptr;
   CHECK_THROWS_AS(bad.validate(), Error);
 }
+
+TEST_CASE("a bone exactly against its rest direction gives finite features", "[features]") {
+  // The reference's qbetween is NaN there; ours takes the half turn. Raise the left forearm
+  // straight up (rest direction is down) on an otherwise still, walking pose.
+  const Skeleton& skel = Skeleton::t2m();
+  const int T = 30, J = 22;
+  DoubleArray rot({T, J, 4}), root({T, 3});
+  for (int t = 0; t < T; ++t) {
+    for (int j = 0; j < J; ++j) rot.data[(t * J + j) * 4] = 1.0;
+    double* q18 = rot.ptr() + (t * J + 18) * 4;  // half turn about z at the left elbow bone
+    q18[0] = 0.0, q18[3] = 1.0;
+    root.data[3 * t + 1] = 1.0;
+    root.data[3 * t + 2] = 0.03 * t;
+  }
+  const DoubleArray P = forward_kinematics(skel, rot, root);
+  const DoubleArray F = extract_features(P);
+  bool finite = true;
+  for (double v : F.data) finite &= std::isfinite(v);
+  CHECK(finite);
+  // The rotation channels still place every joint where the positions say.
+  CHECK(max_abs_diff(recover_joints_from_rot(F), recover_joints(F)) <= 1e-9);
+  DoubleArray q = inverse_kinematics(skel, P);
+  CHECK(max_abs_diff(forward_kinematics(skel, q, root), P) <= 1e-12);
+}
