@@ -1,0 +1,160 @@
+#include "bipo/evaluator.h"
+
+#include <catch2/catch.hpp>
+
+#include "bipo/error.h"
+#include "motion/npy.h"
+#include "test_data.h"
+
+using namespace bipo;
+using Catch::Matchers::Contains;
+
+namespace {
+
+torch::Tensor npy(const std::string& name) {
+  const auto path = bipo_test::data_path("fixtures/t2m_evaluator/" + name);
+  const auto a = motion::read_npy(path);
+  if (a.dtype == motion::DType::kI64) {
+    const auto v = a.to<int64_t>();
+    return torch::from_blob(const_cast<int64_t*>(v.ptr()), v.shape, torch::kInt64).clone();
+  }
+  const auto v = a.to<float>();
+  return torch::from_blob(const_cast<float*>(v.ptr()), v.shape, torch::kFloat32).clone();
+}
+
+double max_excess(const torch::Tensor& actual, const torch::Tensor& expected, double atol,
+                  double rtol) {
+  // max over elements of |a - e| - (atol + rtol |e|); <= 0 means allclose.
+  return ((actual - expected).abs() - (atol + rtol * expected.abs())).max().item<double>();
+}
+
+double max_abs(const torch::Tensor& a, const torch::Tensor& b) {
+  return (a - b).abs().max().item<double>();
+}
+
+}  // namespace
+
+TEST_CASE("evaluator config is inferred from the tiny fixture weights", "[evaluator][golden]") {
+  const auto sd = read_evaluator_weights(bipo_test::data_path("fixtures/t2m_evaluator/evaluator_tiny.safetensors"));
+  CHECK(sd.size() == 42);
+  const auto c = EvaluatorConfig::from_state_dict(sd);
+  CHECK(c.dim_pose == 263);
+  CHECK(c.dim_word == 300);
+  CHECK(c.dim_pos_ohot == 15);
+  CHECK(c.dim_movement_enc_hidden == 64);
+  CHECK(c.dim_movement_latent == 64);
+  CHECK(c.dim_text_hidden == 64);
+  CHECK(c.dim_coemb_hidden == 64);
+  CHECK(c.dim_motion_hidden == 96);
+}
+
+TEST_CASE("evaluator modules match the reference embeddings", "[evaluator][golden]") {
+  auto ev = load_evaluator(bipo_test::data_path("fixtures/t2m_evaluator/evaluator_tiny.safetensors"));
+  const auto word = npy("word_embs.npy"), pos = npy("pos_ohot.npy"), sent = npy("sent_lens.npy");
+  const auto motions = npy("motions.npy"), m_lens = npy("m_lens.npy");
+  torch::NoGradGuard no_grad;
+
+  const auto movements = ev->movement_encoder->forward(motions.narrow(2, 0, 259));
+  const auto exp_mov = npy("movements.npy");
+  REQUIRE(movements.sizes() == exp_mov.sizes());
+  INFO("movements max abs " << max_abs(movements, exp_mov));
+  CHECK(max_excess(movements, exp_mov, 1e-5, 1e-5) <= 0);
+
+  const auto [text, motion] = ev->co_embeddings(word, pos, sent, motions, m_lens);
+  const auto exp_text = npy("text_embedding.npy"), exp_motion = npy("motion_embedding.npy");
+  REQUIRE(text.sizes() == exp_text.sizes());
+  REQUIRE(motion.sizes() == exp_motion.sizes());
+  INFO("text max abs " << max_abs(text, exp_text) << ", motion max abs " << max_abs(motion, exp_motion));
+  CHECK(max_excess(text, exp_text, 1e-5, 1e-5) <= 0);
+  CHECK(max_excess(motion, exp_motion, 1e-5, 1e-5) <= 0);
+
+  // get_motion_embeddings: the batch reordered by align_idx = argsort(m_lens)[::-1].
+  const auto align = npy("align_idx.npy");
+  const auto sorted = ev->motion_embedding(motions.index_select(0, align), m_lens.index_select(0, align));
+  CHECK(max_excess(sorted, npy("motion_embedding_sorted.npy"), 1e-5, 1e-5) <= 0);
+
+  // One sample at a time gives the same embeddings (the packing keeps samples apart).
+  for (int64_t i = 0; i < 4; ++i) {
+    const auto one = ev->motion_embedding(motions.narrow(0, i, 1), m_lens.narrow(0, i, 1));
+    CHECK(max_excess(one, exp_motion.narrow(0, i, 1), 1e-5, 1e-5) <= 0);
+  }
+}
+
+TEST_CASE("evaluator reads the official finest.tar layout", "[evaluator][golden]") {
+  const auto tar = bipo_test::data_path("fixtures/t2m_evaluator/evaluator_tiny_finest.tar");
+  StateDict from_tar;
+  try {
+    from_tar = read_evaluator_weights(tar);
+  } catch (const Error& e) {
+    // read_torch_checkpoint is owned by the tokenizer work; until it lands this test cannot run.
+    if (std::string(e.what()).find("not implemented yet") != std::string::npos)
+      bipo_test::skip("read_torch_checkpoint is not implemented yet");
+    throw;
+  }
+  const auto st = read_evaluator_weights(bipo_test::data_path("fixtures/t2m_evaluator/evaluator_tiny.safetensors"));
+  REQUIRE(from_tar.size() == st.size());
+  for (const auto& [k, v] : st) {
+    INFO(k);
+    REQUIRE(from_tar.count(k));
+    CHECK(torch::equal(from_tar.at(k), v));
+  }
+}
+
+TEST_CASE("evaluator save then load round trip", "[evaluator]") {
+  EvaluatorConfig c;
+  c.dim_pose = 12;
+  c.dim_word = 8;
+  c.dim_pos_ohot = 15;
+  c.dim_text_hidden = 6;
+  c.dim_coemb_hidden = 5;
+  c.dim_movement_enc_hidden = 7;
+  c.dim_movement_latent = 9;
+  c.dim_motion_hidden = 10;
+  torch::manual_seed(1);
+  Evaluator ev(c);
+  ev->eval();
+  const auto dir = bipo_test::temp_dir("evaluator_rt");
+  save_evaluator(dir + "/ev.safetensors", ev);
+  auto back = load_evaluator(dir + "/ev.safetensors");
+  CHECK(back->config().dim_motion_hidden == 10);
+  const auto motions = torch::randn({3, 16, 12});
+  const auto lens = torch::tensor({16, 8, 4}, torch::kInt64);
+  CHECK(torch::allclose(ev->motion_embedding(motions, lens), back->motion_embedding(motions, lens)));
+  const auto w = torch::randn({2, 5, 8}), p = torch::zeros({2, 5, 15});
+  const auto sl = torch::tensor({3, 5}, torch::kInt64);  // ascending order is accepted too
+  const auto t = ev->text_embedding(w, p, sl);
+  CHECK(t.sizes() == torch::IntArrayRef({2, 5}));
+  CHECK(torch::allclose(t, back->text_embedding(w, p, sl)));
+}
+
+TEST_CASE("evaluator rejects bad shapes lengths and configs", "[evaluator]") {
+  EvaluatorConfig c;
+  c.dim_pose = 3;
+  CHECK_THROWS_WITH(c.validate(), Contains("dim_pose must be > 4, got 3"));
+  c = EvaluatorConfig{};
+  c.unit_length = 2;
+  CHECK_THROWS_WITH(c.validate(), Contains("unit_length must be 4"));
+  c = EvaluatorConfig{};
+  c.dim_text_hidden = 0;
+  CHECK_THROWS_WITH(c.validate(), Contains("dim_text_hidden must be > 0, got 0"));
+  c = EvaluatorConfig{};
+  c.max_motion_length = 198;
+  CHECK_THROWS_WITH(c.validate(), Contains("max_motion_length must be a positive multiple of 4"));
+
+  c = EvaluatorConfig{};
+  c.dim_pose = 12;
+  c.dim_word = 8;
+  c.dim_text_hidden = c.dim_coemb_hidden = c.dim_movement_enc_hidden = c.dim_movement_latent =
+      c.dim_motion_hidden = 4;
+  Evaluator ev(c);
+  CHECK_THROWS_WITH(ev->motion_embedding(torch::zeros({2, 16, 11}), torch::tensor({16, 8})),
+                    Contains("expected motions [B, T, 12]") && Contains("got [2, 16, 11]"));
+  CHECK_THROWS_WITH(ev->motion_embedding(torch::zeros({2, 16, 12}), torch::tensor({20, 8})),
+                    Contains("length 20 of sample 0 is outside [1, 16]"));
+  CHECK_THROWS_WITH(ev->motion_embedding(torch::zeros({2, 16, 12}), torch::tensor({16, 3})),
+                    Contains("at least 4 frames"));
+  CHECK_THROWS_WITH(ev->text_embedding(torch::zeros({2, 5, 8}), torch::zeros({2, 5, 14}), torch::tensor({5, 3})),
+                    Contains("expected pos_ohot [2, 5, 15]"));
+  CHECK_THROWS_WITH(load_evaluator("/nonexistent/ev.safetensors"),
+                    Contains("loading evaluator '/nonexistent/ev.safetensors'"));
+}
