@@ -1,0 +1,21 @@
+# CTest cases of motion-synth.
+set(SYNTH_TMP ${PROJECT_BINARY_DIR}/tmp/app_synth)
+file(MAKE_DIRECTORY ${SYNTH_TMP})
+bipo_app_test(synth/help COMMAND motion-synth --help PASS_REGEX "--family")
+bipo_app_test(synth/list_families COMMAND motion-synth --list-families
+  PASS_REGEX "walk\njog\n.*wave_left\nwave_right\n.*combo")
+bipo_app_test(synth/unknown_family COMMAND sh -c
+  "motion-synth --family moonwalk -o ${SYNTH_TMP}/x.npy || echo failed-ok"
+  PASS_REGEX "motion-synth: error: unknown family 'moonwalk' \\(expected one of: walk, jog, .*\\)\nfailed-ok")
+bipo_app_test(synth/bad_seconds COMMAND sh -c
+  "motion-synth --family walk --seconds abc -o ${SYNTH_TMP}/x.npy || echo failed-ok"
+  PASS_REGEX "--seconds.*failed-ok")
+bipo_app_test(synth/dataset_needs_folder COMMAND sh -c "motion-synth --small || echo failed-ok"
+  PASS_REGEX "motion-synth: error: a dataset needs an output folder: -o DIR\nfailed-ok")
+# One clip: joints (T, 22, 3), the same bytes for the same seed, on stdout too.
+bipo_app_test(synth/clip_deterministic COMMAND sh -c
+  "motion-synth --family walk --seconds 4 --seed 1 -o ${SYNTH_TMP}/walk.npy --text ${SYNTH_TMP}/walk.txt && motion-synth --family walk --seconds 4 --seed 1 -o - | cmp - ${SYNTH_TMP}/walk.npy && head -c 128 ${SYNTH_TMP}/walk.npy | tr -d '\\000' && wc -l < ${SYNTH_TMP}/walk.txt"
+  PASS_REGEX "'shape': \\(81, 22, 3\\).*\n3\n?$")
+bipo_app_test(synth/small_dataset COMMAND sh -c
+  "rm -rf ${SYNTH_TMP}/ds && motion-synth --small --clips 6 --mirror -q -o ${SYNTH_TMP}/ds && ls ${SYNTH_TMP}/ds && ls ${SYNTH_TMP}/ds/new_joint_vecs | wc -l"
+  PASS_REGEX "Mean.npy\nStd.npy\nall.txt\nnew_joint_vecs\nnew_joints\nsynthetic.json\ntest.txt\ntexts\ntrain.txt\ntrain_val.txt\nval.txt\n12\n?$")
