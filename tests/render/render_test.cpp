@@ -495,3 +495,15 @@ TEST_CASE("Joints in millimetres render like joints in metres", "[render]") {
   // Equal up to float rounding of the scaled coordinates.
   CHECK(cv::norm(as_mat(ia), as_mat(ib), cv::NORM_L1) < 0.002 * 255 * ia.numel());
 }
+
+TEST_CASE("A one-frame clip gives a one-frame video", "[render][video]") {
+  const std::string dir = bipo_test::temp_dir("render_one_frame");
+  RenderClip c = walk_clip(1);
+  c.edits.push_back({0, 100, {"Root"}});  // ranges past the end are clipped
+  CHECK(motion::render_to_file({c}, small_opts(), dir + "/one.mp4") == 1);
+  cv::VideoCapture cap(dir + "/one.mp4", cv::CAP_FFMPEG);
+  REQUIRE(cap.isOpened());
+  int decoded = 0;
+  for (cv::Mat f; cap.read(f);) ++decoded;
+  CHECK(decoded == 1);
+}

@@ -15,6 +15,7 @@
 #include <cstring>
 #include <filesystem>
 #include <opencv2/core.hpp>
+#include <opencv2/core/utils/logger.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
@@ -226,6 +227,12 @@ class FrameSink {
 class OpenCvSink : public FrameSink {
  public:
   bool open(const std::string& path, double fps, cv::Size size) {
+    // A failed open logs to stderr; the caller reports it in one line (or falls back).
+    const auto level = cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT);
+    struct Restore {
+      cv::utils::logging::LogLevel level;
+      ~Restore() { cv::utils::logging::setLogLevel(level); }
+    } restore{level};
     return writer_.open(path, cv::CAP_FFMPEG, cv::VideoWriter::fourcc('a', 'v', 'c', '1'), fps,
                         size, true);
   }
