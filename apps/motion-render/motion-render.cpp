@@ -3,6 +3,7 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <string>
 #include <vector>
@@ -41,7 +42,8 @@ int main(int argc, char** argv) {
     cli.add_option("inputs", inputs, ".npy files or record streams ('-' = stdin)")->required();
     cli.add_option("-o,--output", output, "output .mp4 (video) or .png (filmstrip)")->required();
     cli.add_option("--size", size, "cell size WIDTHxHEIGHT (even)")->capture_default_str();
-    cli.add_option("--fps", opt.fps, "video frame rate")->capture_default_str();
+    auto* fps_opt = cli.add_option(
+        "--fps", opt.fps, "video frame rate (default: the records' fps when they agree, else 20)");
     cli.add_option("--grid", grid, "grid layout: auto or ROWSxCOLS")->capture_default_str();
     cli.add_option("--title", opt.title, "title drawn above the grid");
     cli.add_option("--caption", caption, "caption for records that have none");
@@ -68,6 +70,7 @@ int main(int argc, char** argv) {
     motion::check_render_output(output);
 
     std::vector<motion::RenderClip> clips;
+    std::vector<double> record_fps;
     for (const auto& in : inputs) {
       if (limit > 0 && static_cast<int64_t>(clips.size()) >= limit) break;
       motion::RecordSource src(in);
@@ -75,6 +78,7 @@ int main(int argc, char** argv) {
       while (limit == 0 || static_cast<int64_t>(clips.size()) < limit) {
         auto rec = src.next();
         if (!rec) break;
+        record_fps.push_back(rec->fps);
         clips.push_back(motion::clip_from_record(
             *rec, fmt::format("'{}': record {} ('{}')", src.what(), index, rec->name)));
         if (clips.back().caption.empty()) clips.back().caption = caption;
@@ -82,6 +86,11 @@ int main(int argc, char** argv) {
       }
       if (index == 0 && limit == 0) throw motion::Error(fmt::format("'{}': no records", src.what()));
     }
+    if (fps_opt->count() == 0 && !record_fps.empty() &&
+        std::all_of(record_fps.begin(), record_fps.end(),
+                    [&](double f) { return f == record_fps[0]; }) &&
+        record_fps[0] > 0 && record_fps[0] <= 240)
+      opt.fps = record_fps[0];
     const int64_t n = motion::render_to_file(std::move(clips), opt, output);
     fmt::print(stderr, "{}: wrote {} ({} frames)\n", kTool, output, n);
     return 0;

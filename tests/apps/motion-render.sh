@@ -3,7 +3,7 @@
 # with build/bin on PATH). Exit 0 = pass, 77 = skipped (no data or no ffprobe), else fail.
 set -u
 case_name=$1
-data=${BIPO_TEST_DATA:-$BIPO_TEST_DATA_DEFAULT}/humanml3d-samples
+data=${BIPO_TEST_DATA:-${BIPO_TEST_DATA_DEFAULT:-../shared/data}}/humanml3d-samples
 tmp=$PWD/tmp/app-motion-render-$case_name
 rm -rf "$tmp" && mkdir -p "$tmp" || exit 1
 cd "$tmp" || exit 1
@@ -104,6 +104,28 @@ case $case_name in
       --size 160x120 -o s.png || fail "render failed"
     dims=$(ffprobe -v error -show_entries stream=codec_name,width,height -of csv=p=0 s.png)
     [ "$dims" = "png,480,240" ] || fail "png: $dims"
+    ;;
+  synth-walk)
+    # No shared data needed: a synthetic walk from motion-synth, through stdin too.
+    need_ffprobe
+    motion-synth --family walk --seconds 2 --seed 1 -o walk.npy || fail "motion-synth failed"
+    n=$(head -c 200 walk.npy | LC_ALL=C tr -cd '[:print:]' |
+      LC_ALL=C sed -n "s/.*'shape': (\([0-9]*\),.*/\1/p")
+    [ -n "$n" ] || fail "cannot read the frame count of walk.npy"
+    motion-render walk.npy --size 160x120 -o walk.mp4 || fail "render failed"
+    [ "$(probe walk.mp4)" = "h264,160,120,$n" ] || fail "probe: $(probe walk.mp4), want $n frames"
+    motion-render - --size 160x120 -o stdin.mp4 <walk.npy || fail "render from stdin failed"
+    [ "$(probe stdin.mp4)" = "h264,160,120,$n" ] || fail "probe: $(probe stdin.mp4)"
+    ;;
+  synth-dataset)
+    # A dataset folder: captions from texts/, --limit, the automatic 2x2 grid.
+    need_ffprobe
+    motion-synth -o syn --small -q || fail "motion-synth failed"
+    motion-render syn --limit 4 --size 160x120 -o grid.mp4 || fail "render failed"
+    probe grid.mp4 | grep -q "^h264,320,240," || fail "probe: $(probe grid.mp4)"
+    motion-render syn --limit 3 --frames 4 --size 160x120 -o sheet.png || fail "png failed"
+    dims=$(ffprobe -v error -show_entries stream=width,height -of csv=p=0 sheet.png)
+    [ "$dims" = "640,360" ] || fail "png: $dims"
     ;;
   *) fail "unknown case $case_name" ;;
 esac

@@ -683,7 +683,7 @@ void Renderer::Impl::setup_clip(ClipView& v) {
   const double follow_dist = fit_dist(follow_targets);
 
   bool follow = opt.camera == CameraMode::kFollow;
-  if (opt.camera == CameraMode::kAuto) follow = fixed_dist > 1.4 * follow_dist;
+  if (opt.camera == CameraMode::kAuto) follow = fixed_dist > 1.25 * follow_dist;
 
   v.cams.resize(T);
   for (int64_t t = 0; t < T; ++t)
