@@ -37,14 +37,14 @@ double now_seconds() {
   return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
 }
 
-// Runs fn repeatedly for at least g_min_seconds; returns seconds per call (best of 5 rounds).
+// Runs fn repeatedly for at least g_min_seconds; returns seconds per call (best of 15 rounds).
 // The default clock is the thread's CPU time, so that other load on a shared machine does not
 // count; --wall switches to wall-clock time.
 template <typename Fn>
 double time_per_call(Fn&& fn) {
   fn();  // warm up (sizes the per-thread work buffers)
   double best = 1e30;
-  for (int round = 0; round < 5; ++round) {
+  for (int round = 0; round < 15; ++round) {
     int64_t n = 0;
     const double t0 = now_seconds();
     double el = 0;
@@ -52,7 +52,7 @@ double time_per_call(Fn&& fn) {
       fn();
       ++n;
       el = now_seconds() - t0;
-    } while (el < g_min_seconds / 5);
+    } while (el < g_min_seconds / 15);
     best = std::min(best, el / static_cast<double>(n));
   }
   return best;
@@ -128,7 +128,7 @@ int main(int argc, char** argv) {
     clips.push_back(std::move(c));
   }
 
-  std::printf("single-threaded, float32 in/out, float64 inside; times are %s, best of 5\n\n",
+  std::printf("single-threaded, float32 in/out, float64 inside; times are %s, best of 15\n\n",
               g_wall ? "wall clock" : "thread CPU time");
   std::printf("%-16s %6s %12s %12s %14s %12s %12s %14s\n", "clip", "frames", "extract_us",
               "clips/s", "frames/s", "recover_us", "clips/s", "frames/s");

@@ -6,6 +6,7 @@
 #include <random>
 
 #include "motion/error.h"
+#include "motion/mirror.h"
 #include "motion/skeleton.h"
 #include "sample_clips.h"
 
@@ -232,4 +233,35 @@ TEST_CASE("a bone exactly against its rest direction gives finite features", "[f
   CHECK(max_abs_diff(recover_joints_from_rot(F), recover_joints(F)) <= 1e-9);
   DoubleArray q = inverse_kinematics(skel, P);
   CHECK(max_abs_diff(forward_kinematics(skel, q, root), P) <= 1e-12);
+}
+
+TEST_CASE("KIT encoding is mirror-equivariant with its symmetric skeleton", "[features][kit][mirror]") {
+  const Skeleton& skel = Skeleton::kit();
+  const DoubleArray P = synthetic_motion(skel, 60, 3);
+  FeatureOptions opt;
+  opt.skeleton = &skel;
+  const DoubleArray a = extract_features(mirror_joints(P, skel), opt);
+  const DoubleArray b = mirror_features(extract_features(P, opt), skel);
+  CHECK(max_abs_diff(a, b) <= 1e-9);
+}
+
+TEST_CASE("extract_features options: no retarget and the foot threshold", "[features][golden]") {
+  for (const auto& c : sample_clips::load_all()) {
+    INFO("clip " << c.id);
+    const DoubleArray J = to_double(c.joints);
+    const DoubleArray with = extract_features(J);
+    FeatureOptions opt;
+    opt.uniform_skeleton = false;  // new_joints already have the target bone lengths
+    const DoubleArray without = extract_features(J, opt);
+    CHECK(max_diff(with, without, 0, with.dim(0), 0, 259) <= 1e-5);
+    opt.feet_threshold = 0.0;  // strict less-than: nothing is below zero
+    const DoubleArray none = extract_features(J, opt);
+    opt.feet_threshold = 1e9;
+    const DoubleArray all = extract_features(J, opt);
+    for (int64_t t = 0; t < none.dim(0); ++t)
+      for (int k = 259; k < 263; ++k) {
+        CHECK(none.data[t * 263 + k] == 0.0);
+        CHECK(all.data[t * 263 + k] == 1.0);
+      }
+  }
 }
