@@ -8,7 +8,9 @@
 #include "motion/error.h"
 #include "motion/mirror.h"
 #include "motion/skeleton.h"
+#include "motion/npy.h"
 #include "sample_clips.h"
+#include "test_data.h"
 
 using namespace motion;
 using sample_clips::max_abs_diff;
@@ -263,5 +265,34 @@ TEST_CASE("extract_features options: no retarget and the foot threshold", "[feat
         CHECK(none.data[t * 263 + k] == 0.0);
         CHECK(all.data[t * 263 + k] == 1.0);
       }
+  }
+}
+
+TEST_CASE("extract_features matches reference process_file on off-target synthetic motions",
+          "[features][golden][kit]") {
+  // tests/data/reference_process_file: outputs of HumanML3D's own uniform_skeleton +
+  // process_file on FK motions whose bone lengths are off the target by up to 20 %.
+  const std::string dir = bipo_test::source_dir() + "/tests/data/reference_process_file/";
+  for (const Skeleton* skel : {&Skeleton::t2m(), &Skeleton::kit()}) {
+    INFO("skeleton " << skel->name);
+    const FloatArray joints = read_npy_f32(dir + skel->name + "_joints.npy");
+    const FloatArray want = read_npy_f32(dir + skel->name + "_features.npy");
+    FeatureOptions opt;
+    opt.skeleton = skel;
+    const FloatArray got = extract_features(joints, opt);
+    REQUIRE(got.shape == want.shape);
+    // Positions scale with the body: metres for t2m, millimetres for KIT.
+    const double unit = skel->bone_lengths[skel->leg_idx1] + skel->bone_lengths[skel->leg_idx2];
+    for (const auto& g : groups(skel->n_joints)) {
+      const std::string n = g.name;
+      const double err = max_diff(got, want, 0, got.dim(0), g.begin, g.end);
+      INFO("group " << n << " max error " << err);
+      if (n == "foot")
+        CHECK(err == 0.0);
+      else if (n == "rot_vel" || n == "rot6d")
+        CHECK(err <= 1e-4);
+      else
+        CHECK(err <= 1e-5 * unit);
+    }
   }
 }
