@@ -59,7 +59,14 @@ struct Skeleton {
 
 // Forward kinematics: local joint rotations (rotation of the bone that ends at j, as
 // HumanML3D's IK defines them; entry 0 is the root rotation) + root positions -> joints.
-// local_rot: [T, J, 4] (w, x, y, z); root: [T, 3]. Returns [T, J, 3].
+// local_rot: [T, J, 4] (w, x, y, z) unit quaternions; root: [T, 3].
+// Returns [T, J, 3]. For each chain in order, R starts at local_rot[t, 0] and for each joint b
+// of the chain R = R * local_rot[t, b], joint[b] = joint[parent] + R * offset(b).
+// Quirk kept from HumanML3D: every chain restarts from the root rotation, so the arm chains
+// (which start at spine3) do NOT inherit the spine's rotations. To bend the torso and carry
+// the arms along, fold the spine rotations into the first arm joints (13, 14 for t2m) yourself.
+// The rest pose (all identity) has the arms hanging down and, for t2m, faces +Z with the left
+// side at +x; KIT's rest offsets put the right side at +x.
 DoubleArray forward_kinematics(const Skeleton& skel, const DoubleArray& local_rot,
                                const DoubleArray& root_pos);
 
