@@ -210,7 +210,21 @@ TEST_CASE("extract_features rejects bad input with the expected and actual shape
                     Catch::Contains("expected features [N, 263]") && Catch::Contains("(4, 251)"));
   FeatureOptions bad;
   bad.skeleton = nullptr;
-  CHECK_THROWS_AS(bad.validate(), Error);
+  CHECK_THROWS_WITH(bad.validate(), Catch::Contains("skeleton"));
+  bad = FeatureOptions{};
+  bad.feet_threshold = std::nan("");
+  CHECK_THROWS_WITH(bad.validate(), Catch::Contains("feet_threshold"));
+  CHECK_NOTHROW(FeatureOptions{}.validate());
+}
+
+TEST_CASE("two frames give one feature row", "[features]") {
+  const DoubleArray P = synthetic_motion(Skeleton::t2m(), 2, 9);
+  const DoubleArray F = extract_features(P);
+  REQUIRE(F.shape == Shape{1, 263});
+  const DoubleArray J = recover_joints(F);
+  CHECK(J.shape == Shape{1, 22, 3});
+  const DoubleArray P2 = sample_clips::with_rebuilt_last_frame(F, J, 22);
+  CHECK(max_abs_diff(extract_features(P2), F) <= 1e-9);
 }
 
 TEST_CASE("a bone exactly against its rest direction gives finite features", "[features]") {
