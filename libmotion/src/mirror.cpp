@@ -96,6 +96,29 @@ std::string next_word(const std::string& s, size_t j, size_t* end = nullptr) {
 
 }  // namespace
 
+FloatArray mirror_smplh_joints(const FloatArray& joints) {
+  if (joints.ndim() != 3 || (joints.dim(1) != 22 && joints.dim(1) != 52) || joints.dim(2) != 3)
+    throw Error(fmt::format("mirror_smplh_joints: expected joints [T, 22, 3] or [T, 52, 3], got {}",
+                            shape_str(joints.shape)));
+  const int J = static_cast<int>(joints.dim(1));
+  static const int right[] = {2,  5,  8,  11, 14, 17, 19, 21, 43, 44, 45, 46,
+                              47, 48, 40, 41, 42, 37, 38, 39, 49, 50, 51};
+  static const int left[] = {1,  4,  7,  10, 13, 16, 18, 20, 22, 23, 24, 34,
+                             35, 36, 25, 26, 27, 31, 32, 33, 28, 29, 30};
+  std::vector<int> perm(J);
+  for (int j = 0; j < J; ++j) perm[j] = j;
+  const int n_pairs = J == 52 ? 23 : 8;
+  for (int k = 0; k < n_pairs; ++k) perm[right[k]] = left[k], perm[left[k]] = right[k];
+  FloatArray out(joints.shape);
+  for (int64_t t = 0; t < joints.dim(0); ++t)
+    for (int j = 0; j < J; ++j) {
+      const float* s = joints.ptr() + (t * J + perm[j]) * 3;
+      float* o = out.ptr() + (t * J + j) * 3;
+      o[0] = -s[0], o[1] = s[1], o[2] = s[2];
+    }
+  return out;
+}
+
 FloatArray mirror_joints(const FloatArray& joints, const Skeleton& skel) {
   return mirror_joints_impl(joints, skel);
 }

@@ -135,3 +135,22 @@ TEST_CASE("caption mirroring works on word/POS token fields", "[mirror][caption]
   const std::string s = "Left, RIGHT, clockwise and counterclockwise";
   CHECK(mirror_caption(mirror_caption(s)) == s);
 }
+
+TEST_CASE("raw SMPL-H mirror swaps body and hand joints (spec 7.1)", "[mirror]") {
+  FloatArray j({2, 52, 3});
+  for (int i = 0; i < j.numel(); ++i) j.data[i] = static_cast<float>(i % 156);
+  const FloatArray m = mirror_smplh_joints(j);
+  CHECK(mirror_smplh_joints(m).data == j.data);
+  CHECK(m.data[3 * 43] == -j.data[3 * 22]);       // right hand slot 43 <- left hand 22
+  CHECK(m.data[3 * 37 + 1] == j.data[3 * 31 + 1]);  // 37 <- 31
+  CHECK(m.data[3 * 15 + 2] == j.data[3 * 15 + 2]);  // head stays
+  // The body part is mirror_joints on the t2m skeleton.
+  FloatArray body({2, 22, 3});
+  for (int t = 0; t < 2; ++t)
+    for (int k = 0; k < 66; ++k) body.data[t * 66 + k] = j.data[t * 156 + k];
+  const FloatArray mb = mirror_joints(body);
+  for (int t = 0; t < 2; ++t)
+    for (int k = 0; k < 66; ++k) CHECK(mb.data[t * 66 + k] == m.data[t * 156 + k]);
+  CHECK(mirror_smplh_joints(body).data == mb.data);
+  CHECK_THROWS_WITH(mirror_smplh_joints(FloatArray({2, 24, 3})), Catch::Contains("(2, 24, 3)"));
+}
