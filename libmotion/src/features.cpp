@@ -112,6 +112,7 @@ struct Workspace {
   std::vector<Quat> r;    // [T] root rotations
   std::vector<double> scratch;
   std::vector<V3> raw;    // [J] raw offsets
+  std::vector<int> axis;  // [J] 0/1/2 when raw offset j is ±x/±y/±z, else -1
 };
 
 Workspace& workspace() {
@@ -241,10 +242,19 @@ void extract_core(const Skeleton& skel, const In* P, int T, const FeatureOptions
   Quat* r = ws.r.data();
   detail::ik_root_rotations(skel, G, T, true, r, ws.scratch, "extract_features");
 
+  // Raw offsets are unit axis vectors (±x, ±y, ±z) in both skeletons: dot and cross with them
+  // are a pick and a sign. axis = -1 falls back to the general products.
   ws.raw.resize(J);
-  for (int j = 0; j < J; ++j)
-    ws.raw[j] = V3{skel.raw_offsets[j].x(), skel.raw_offsets[j].y(), skel.raw_offsets[j].z()};
+  ws.axis.resize(J);
+  for (int j = 0; j < J; ++j) {
+    const Eigen::Vector3d& o = skel.raw_offsets[j];
+    ws.raw[j] = V3{o.x(), o.y(), o.z()};
+    ws.axis[j] = -1;
+    for (int k = 0; k < 3; ++k)
+      if (std::abs(o[k]) == 1.0 && o[(k + 1) % 3] == 0.0 && o[(k + 2) % 3] == 0.0) ws.axis[j] = k;
+  }
   const V3* raw = ws.raw.data();
+  const int* axis = ws.axis.data();
   const double thr = opt.feet_threshold >= 0 ? opt.feet_threshold : skel.feet_threshold;
   const int ric0 = 4, rot0 = 4 + 3 * (J - 1), vel0 = 4 + 9 * (J - 1), foot0 = D - 4;
   const int feet[4] = {skel.foot_left[0], skel.foot_left[1], skel.foot_right[0],
@@ -282,9 +292,29 @@ void extract_core(const Skeleton& skel, const In* P, int T, const FeatureOptions
       for (size_t i = 1; i < chain.size(); ++i) {
         const int a = chain[i - 1], b = chain[i];
         const V3 d = load3(g + 3 * b) - load3(g + 3 * a);
-        const V3 c = cross(raw[b], d);
         const double len = known_lengths ? skel.bone_lengths[b] : norm(d);
-        Quat gb{len + detail::dot(raw[b], d), c.x, c.y, c.z};
+        Quat gb;
+        switch (axis[b]) {
+          case 0: {
+            const double sg = raw[b].x;
+            gb = {len + sg * d.x, 0.0, -sg * d.z, sg * d.y};
+            break;
+          }
+          case 1: {
+            const double sg = raw[b].y;
+            gb = {len + sg * d.y, sg * d.z, 0.0, -sg * d.x};
+            break;
+          }
+          case 2: {
+            const double sg = raw[b].z;
+            gb = {len + sg * d.z, -sg * d.y, sg * d.x, 0.0};
+            break;
+          }
+          default: {
+            const V3 c = cross(raw[b], d);
+            gb = {len + detail::dot(raw[b], d), c.x, c.y, c.z};
+          }
+        }
         // Within ~1e-4 rad of exactly against the rest direction the cheap form loses precision.
         if (!(gb.w > 1e-9 * len)) gb = qbetween(raw[b], d);
         double c6[6];
