@@ -23,6 +23,12 @@ constexpr uint8_t kEndMagic[4] = {'B', 'E', 'N', 'D'};
 constexpr size_t kStreamHeaderSize = 16;
 constexpr size_t kRecordHeaderSize = 24;
 constexpr uint32_t kMaxJsonHeader = 16u << 20;  // 16 MiB of JSON is certainly corrupt
+// Fuzz builds skip the checksums so that mutated inputs reach the parsers behind them.
+#ifdef FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION
+constexpr bool kVerifyCrc = false;
+#else
+constexpr bool kVerifyCrc = true;
+#endif
 
 void put_u32(uint8_t* p, uint32_t v) {
   for (int i = 0; i < 4; ++i) p[i] = static_cast<uint8_t>(v >> (8 * i));
@@ -296,7 +302,7 @@ std::optional<Record> RecordReader::next() {
       if (got < sizeof h)
         throw Error(fmt::format("{}: truncated end marker: expected {} bytes, got {}", what_,
                                 sizeof h, got));
-      if (get_u32(h + 16) != crc32_of(h, 16) || get_u32(h + 20) != 0)
+      if ((kVerifyCrc && get_u32(h + 16) != crc32_of(h, 16)) || get_u32(h + 20) != 0)
         throw Error(fmt::format("{}: end marker checksum mismatch", what_));
       const uint64_t n = get_u64(h + 8);
       if (n != static_cast<uint64_t>(index_ - stream_first_))
@@ -322,7 +328,7 @@ std::optional<Record> RecordReader::next() {
     if (got_json < json_len)
       throw Error(fmt::format("{}: truncated JSON header: expected {} bytes, got {}", where(""),
                               json_len, got_json));
-    if (crc32_of(json.data(), json.size()) != json_crc)
+    if (kVerifyCrc && crc32_of(json.data(), json.size()) != json_crc)
       throw Error(fmt::format("{}: JSON header checksum mismatch: expected {:08x}, got {:08x}",
                               where(""), json_crc, crc32_of(json.data(), json.size())));
     Record r;
@@ -401,7 +407,7 @@ std::optional<Record> RecordReader::next() {
                                 payload_len, have));
     }
     const uint32_t crc = crc32_of(r.payload.bytes.data(), r.payload.bytes.size());
-    if (crc != payload_crc)
+    if (kVerifyCrc && crc != payload_crc)
       throw Error(fmt::format("{}: payload checksum mismatch: expected {:08x}, got {:08x}", at,
                               payload_crc, crc));
     ++index_;

@@ -132,14 +132,20 @@ struct RecordSource::Impl {
   std::unique_ptr<Dataset> dataset;
   std::vector<std::string> ids;
   size_t next_id = 0;
+  RecordKind dataset_kind = RecordKind::kFeatures;
   std::unique_ptr<std::istream> stream;  // file or stdin
   std::unique_ptr<FdBuf> fdbuf;
   std::unique_ptr<RecordReader> reader;
 };
 
-RecordSource::RecordSource(const std::string& path, const std::string& split)
+RecordSource::RecordSource(const std::string& path, const std::string& split,
+                           RecordKind dataset_kind)
     : impl_(std::make_unique<Impl>()) {
   auto& m = *impl_;
+  if (dataset_kind != RecordKind::kFeatures && dataset_kind != RecordKind::kJoints)
+    throw Error(fmt::format("RecordSource: a dataset folder yields features or joints, not {}",
+                            record_kind_name(dataset_kind)));
+  m.dataset_kind = dataset_kind;
   if (is_std_stream(path)) {
     what_ = "<stdin>";
     m.fdbuf = std::make_unique<FdBuf>(STDIN_FILENO);
@@ -202,10 +208,18 @@ std::optional<Record> RecordSource::next() {
   if (m.dataset) {
     if (m.next_id >= m.ids.size()) return std::nullopt;
     const std::string& id = m.ids[m.next_id++];
-    Record r = Record::features(id, m.dataset->features(id));
-    if (r.payload.shape.size() != 2)
-      throw Error(fmt::format("'{}/new_joint_vecs/{}.npy': expected features [N, D], got {}",
-                              m.dataset->root(), id, shape_str(r.payload.shape)));
+    Record r;
+    if (m.dataset_kind == RecordKind::kJoints) {
+      r = Record::joints(id, m.dataset->joints(id));
+      if (r.payload.shape.size() != 3 || r.payload.shape[2] != 3)
+        throw Error(fmt::format("'{}/new_joints/{}.npy': expected joints [T, J, 3], got {}",
+                                m.dataset->root(), id, shape_str(r.payload.shape)));
+    } else {
+      r = Record::features(id, m.dataset->features(id));
+      if (r.payload.shape.size() != 2)
+        throw Error(fmt::format("'{}/new_joint_vecs/{}.npy': expected features [N, D], got {}",
+                                m.dataset->root(), id, shape_str(r.payload.shape)));
+    }
     r.fps = m.dataset->fps();
     nlohmann::json spans = nlohmann::json::array();
     bool any_span = false;

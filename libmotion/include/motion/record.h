@@ -120,7 +120,10 @@ bool is_record_stream(const uint8_t* data, size_t size);
 // Errors name the source (and the record index and name for streams).
 class RecordSource {
  public:
-  explicit RecordSource(const std::string& path, const std::string& split = "all");
+  // `dataset_kind` picks what a dataset folder yields: kFeatures (new_joint_vecs/) or kJoints
+  // (new_joints/).
+  explicit RecordSource(const std::string& path, const std::string& split = "all",
+                        RecordKind dataset_kind = RecordKind::kFeatures);
   ~RecordSource();
   std::optional<Record> next();
   const std::string& what() const { return what_; }

@@ -1,0 +1,34 @@
+#!/bin/sh
+# One app test case, run by CTest (tests/apps/*.cmake):
+#   app_case.sh ok   'SCRIPT'          SCRIPT must succeed.
+#   app_case.sh fail 'WANT' 'SCRIPT'   SCRIPT must fail with exactly one stderr line that
+#                                      contains WANT, and leave no $TMP/out* file behind.
+# SCRIPT runs under `sh -e` with $DATA (the shared data folder), $FIX (tests/data/apps),
+# $VER (tests/data/versioning) and $TMP (a fresh folder). A SCRIPT that uses $DATA is skipped
+# (exit 77) when the shared data is absent.
+mode=$1
+if [ "$mode" = fail ]; then want=$2; script=$3; else script=$2; fi
+DATA=${BIPO_TEST_DATA:-$BIPO_TEST_DATA_DEFAULT}
+FIX=$BIPO_SOURCE_DIR/tests/data/apps
+VER=$BIPO_SOURCE_DIR/tests/data/versioning
+TMP=$(mktemp -d)
+trap 'rm -rf "$TMP"' EXIT
+export DATA FIX VER TMP
+case $script in
+  *'$DATA'*) [ -d "$DATA/humanml3d-samples" ] || { echo "SKIPPED: no shared data at $DATA"; exit 77; } ;;
+esac
+
+if [ "$mode" = ok ]; then
+  sh -ec "$script"
+  exit $?
+fi
+
+sh -ec "$script" >"$TMP/.stdout" 2>"$TMP/.stderr" </dev/null
+rc=$?
+cat "$TMP/.stderr"
+if [ $rc -eq 0 ]; then echo "FAIL: expected a non-zero exit"; exit 1; fi
+n=$(wc -l <"$TMP/.stderr")
+if [ "$n" -ne 1 ]; then echo "FAIL: expected exactly one line on stderr, got $n"; exit 1; fi
+if ! grep -qF -- "$want" "$TMP/.stderr"; then echo "FAIL: stderr lacks: $want"; exit 1; fi
+if ls "$TMP"/out* >/dev/null 2>&1; then echo "FAIL: partial output left: $(ls "$TMP"/out*)"; exit 1; fi
+exit 0
