@@ -1,5 +1,6 @@
-// Text encoders: caption strings -> 512-dim condition vectors. One interface serves OpenAI's
-// CLIP ViT-B/32 (clip:PATH/ViT-B-32.pt) and the built-in encoder shipped under models/.
+// Text encoders: caption strings -> condition vectors (512-dim for the shipped encoders). One
+// interface serves OpenAI's CLIP ViT-B/32 (clip:PATH/ViT-B-32.pt), a CLIP text-tower state_dict
+// (clip-state:PATH) and the built-in encoder shipped under models/ (builtin[:PATH]).
 #pragma once
 
 #include <torch/torch.h>
@@ -23,8 +24,19 @@ class TextEncoder {
 
 // spec: "clip:PATH" (TorchScript ViT-B-32.pt; the BPE vocabulary is found beside it or with
 // `clip_vocab`), "clip-state:PATH" (a text-tower state_dict), "builtin" (models/ default) or
-// "builtin:PATH". Throws bipo::Error naming the spec.
-std::unique_ptr<TextEncoder> make_text_encoder(const std::string& spec, const std::string& clip_vocab = "",
+// "builtin:PATH". `device`: "cpu", "cuda", "cuda:N" or "auto" (CUDA when available); CLIP runs in
+// fp16 on CUDA and fp32 on CPU. Throws bipo::Error naming the spec.
+std::unique_ptr<TextEncoder> make_text_encoder(const std::string& spec,
+                                               const std::string& clip_vocab = "",
                                                const std::string& device = "cpu");
+
+// "auto" -> CUDA when available, else CPU; anything else as torch::Device parses it (bipo::Error
+// quoting a bad string).
+torch::Device parse_device(const std::string& device);
+// 64-bit FNV-1a of a file's bytes, as 16 hex digits (bipo::Error naming an unreadable file).
+std::string file_hash(const std::string& path);
+// The default built-in weights: $BIPO_MODELS_DIR/builtin_text.safetensors if that variable is set,
+// else the models/ folder of the source tree this library was built from.
+std::string default_builtin_text_path();
 
 }  // namespace bipo
