@@ -228,7 +228,8 @@ StateDict read_evaluator_weights(const std::string& path) {
 }
 
 Evaluator load_evaluator(const std::string& path) {
-  const auto sd = read_evaluator_weights(path);
+  auto sd = read_evaluator_weights(path);
+  sd.erase("word_vectors");
   try {
     Evaluator ev(EvaluatorConfig::from_state_dict(sd));
     load_into(*ev, sd, "evaluator");
@@ -239,7 +240,8 @@ Evaluator load_evaluator(const std::string& path) {
   }
 }
 
-void save_evaluator(const std::string& path, Evaluator& evaluator) {
+void save_evaluator(const std::string& path, Evaluator& evaluator,
+                    const torch::Tensor& word_vectors, const std::vector<std::string>& vocab) {
   const auto& c = evaluator->config();
   std::map<std::string, std::string> meta = {
       {"format", "bipo-evaluator"},
@@ -256,7 +258,53 @@ void save_evaluator(const std::string& path, Evaluator& evaluator) {
       {"max_text_len", std::to_string(c.max_text_len)},
       {"max_motion_length", std::to_string(c.max_motion_length)},
   };
-  write_safetensors(path, module_state(*evaluator), meta);
+  auto sd = module_state(*evaluator);
+  if (word_vectors.defined()) {
+    if (word_vectors.dim() != 2 || word_vectors.size(0) != static_cast<int64_t>(vocab.size()) ||
+        word_vectors.size(1) != c.dim_word)
+      throw Error(fmt::format("saving evaluator '{}': word vectors {} do not match {} words of {} dims",
+                              path, shape_of(word_vectors), vocab.size(), c.dim_word));
+    std::string joined;
+    for (const auto& w : vocab) {
+      if (w.find('\n') != std::string::npos)
+        throw Error(fmt::format("saving evaluator '{}': a vocabulary word contains a newline", path));
+      joined += (joined.empty() ? "" : "\n") + w;
+    }
+    meta["vocab"] = joined;
+    sd["word_vectors"] = word_vectors.detach().to(torch::kCPU, torch::kFloat32).contiguous();
+  }
+  write_safetensors(path, sd, meta);
+}
+
+std::optional<motion::WordVectors> read_evaluator_word_vectors(const std::string& path) {
+  if (std::filesystem::path(path).extension() != ".safetensors") return std::nullopt;
+  const auto nt = read_safetensors(path);
+  auto it = nt.tensors.find("word_vectors");
+  if (it == nt.tensors.end()) return std::nullopt;
+  auto v = nt.metadata.find("version");
+  if (v != nt.metadata.end() && v->second != "1")
+    throw Error(fmt::format("'{}': Unsupported evaluator version {}.", path, v->second));
+  auto voc = nt.metadata.find("vocab");
+  if (voc == nt.metadata.end())
+    throw Error(fmt::format("'{}': has word_vectors but no 'vocab' metadata", path));
+  std::vector<std::string> words;
+  size_t start = 0;
+  while (true) {
+    const size_t p = voc->second.find('\n', start);
+    words.push_back(voc->second.substr(start, p == std::string::npos ? std::string::npos : p - start));
+    if (p == std::string::npos) break;
+    start = p + 1;
+  }
+  const auto t = it->second.to(torch::kFloat32).contiguous();
+  if (t.dim() != 2 || t.size(0) != static_cast<int64_t>(words.size()))
+    throw Error(fmt::format("'{}': word_vectors {} for {} vocabulary words", path, shape_of(t), words.size()));
+  motion::FloatArray a({t.size(0), t.size(1)},
+                       std::vector<float>(t.data_ptr<float>(), t.data_ptr<float>() + t.numel()));
+  try {
+    return motion::WordVectors(std::move(a), words);
+  } catch (const std::exception& e) {
+    throw Error(fmt::format("'{}': {}", path, e.what()));
+  }
 }
 
 }  // namespace bipo

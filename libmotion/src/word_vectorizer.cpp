@@ -49,7 +49,9 @@ using PickleList = std::vector<PickleValue>;
 using PickleDict = std::vector<std::pair<PickleValue, PickleValue>>;
 
 struct PickleValue {
-  enum class Kind { kMark, kStr, kInt, kList, kDict, kNone } kind = Kind::kNone;
+  enum class Kind { kMark, kStr, kInt, kList, kDict, kNone };
+  PickleValue(Kind k = Kind::kNone) : kind(k) {}  // NOLINT: implicit, for push({Kind})
+  Kind kind;
   std::string s;
   int64_t i = 0;
   std::shared_ptr<PickleList> list;
@@ -301,17 +303,28 @@ void vectorize_token(const WordVectors& wv, const std::string& token, float* wor
   pos_out[p] = 1.0f;
 }
 
-TextFeatures text_features(const WordVectors& wv, const std::vector<std::string>& tokens,
-                           int64_t max_text_len) {
+std::vector<std::string> wrap_tokens(const std::vector<std::string>& tokens,
+                                     int64_t max_text_len) {
   if (max_text_len <= 0) throw Error(fmt::format("text_features: bad max_text_len {}", max_text_len));
   std::vector<std::string> t;
   t.push_back("sos/OTHER");
   const size_t n = std::min(tokens.size(), static_cast<size_t>(max_text_len));
   t.insert(t.end(), tokens.begin(), tokens.begin() + n);
   t.push_back("eos/OTHER");
-  TextFeatures out;
-  out.sent_len = static_cast<int64_t>(t.size());
   while (static_cast<int64_t>(t.size()) < max_text_len + 2) t.push_back("unk/OTHER");
+  return t;
+}
+
+std::string token_word(const std::string& token) {
+  const size_t slash = token.rfind('/');
+  return slash == std::string::npos ? token : token.substr(0, slash);
+}
+
+TextFeatures text_features(const WordVectors& wv, const std::vector<std::string>& tokens,
+                           int64_t max_text_len) {
+  const auto t = wrap_tokens(tokens, max_text_len);
+  TextFeatures out;
+  out.sent_len = static_cast<int64_t>(std::min(tokens.size(), static_cast<size_t>(max_text_len)) + 2);
   const int64_t slots = max_text_len + 2, d = wv.dim();
   out.word_embs = FloatArray({slots, d});
   out.pos_ohot = FloatArray({slots, kPosDim});

@@ -11,10 +11,13 @@
 
 #include <cstdint>
 #include <map>
+#include <optional>
 #include <string>
 #include <utility>
+#include <vector>
 
 #include "bipo/state_dict.h"
+#include "motion/word_vectorizer.h"
 
 namespace bipo {
 
@@ -124,10 +127,18 @@ TORCH_MODULE(Evaluator);
 // finest.tar ({'movement_encoder': sd, 'text_encoder': sd, 'motion_encoder': sd, ...}; other
 // keys such as optimizer states are ignored). Throws bipo::Error naming the file.
 StateDict read_evaluator_weights(const std::string& path);
-// Builds an evaluator sized from the weights, loads them, and puts it in eval mode.
+// Builds an evaluator sized from the weights, loads them, and puts it in eval mode. A stored
+// "word_vectors" tensor (see save_evaluator) is not part of the modules and is skipped here.
 Evaluator load_evaluator(const std::string& path);
 // Writes the weights as safetensors with the sizes as metadata (format "bipo-evaluator",
-// version "1").
-void save_evaluator(const std::string& path, Evaluator& evaluator);
+// version "1"). An evaluator trained with learned word vectors (motion-train-eval without
+// GloVe) stores them too: tensor "word_vectors" [V, dim_word] and metadata "vocab" (the V words
+// joined by '\n').
+void save_evaluator(const std::string& path, Evaluator& evaluator,
+                    const torch::Tensor& word_vectors = {},
+                    const std::vector<std::string>& vocab = {});
+// The learned word vectors stored in an evaluator .safetensors file, or nullopt when it has none
+// (the official evaluator needs the user's GloVe files). Throws on an unsupported version.
+std::optional<motion::WordVectors> read_evaluator_word_vectors(const std::string& path);
 
 }  // namespace bipo

@@ -60,7 +60,13 @@ struct TextFeatures {
 // "unk" vector and OTHER. The POS is the text after the last '/'; a token without '/' has POS "".
 void vectorize_token(const WordVectors& wv, const std::string& token, float* word_out,
                      float* pos_out);
-// The eval dataset's wrapping: tokens cut to max_text_len, then sos/OTHER + tokens + eos/OTHER,
+// The eval dataset's wrapping of "word/POS" tokens: cut to max_text_len, then sos/OTHER +
+// tokens + eos/OTHER, then unk/OTHER padding to max_text_len + 2 slots.
+std::vector<std::string> wrap_tokens(const std::vector<std::string>& tokens,
+                                     int64_t max_text_len = 20);
+// The word of a "word/POS" token (the text before the last '/').
+std::string token_word(const std::string& token);
+// The eval dataset's wrapping (wrap_tokens), vectorized: tokens cut to max_text_len, then sos/OTHER + tokens + eos/OTHER,
 // then unk/OTHER padding to max_text_len + 2 slots.
 TextFeatures text_features(const WordVectors& wv, const std::vector<std::string>& tokens,
                            int64_t max_text_len = 20);

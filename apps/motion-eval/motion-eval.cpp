@@ -1,0 +1,109 @@
+// motion-eval: the T2M evaluation protocol on a dataset split, printed as the paper's Table 1.
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include <cstdio>
+#include <filesystem>
+
+#include "common/app.h"
+#include "bipo/error.h"
+#include "bipo/evaluation.h"
+#include "motion/io.h"
+#include "motion/npy.h"
+
+namespace {
+
+int eval_main(int argc, char** argv) {
+  CLI::App cli{"Evaluates motions with the T2M evaluator and prints the paper's Table 1 layout "
+               "(R-precision, FID, MM-Dist, Diversity, MultiModality; mean ± 95% CI over "
+               "repeats). Progress goes to stderr.",
+               "motion-eval"};
+  std::string data, evaluator_path, glove, glove_prefix = "our_vab", mean_path, std_path;
+  std::string output = "-", task = "t2m", model, text_encoder = "builtin", mm = "on";
+  bool json = false, real_only = false;
+  bipo::EvalOptions opt;
+  cli.add_option("--data", data, "Dataset folder (HumanML3D layout: <split>.txt, new_joint_vecs/, texts/)")
+      ->required();
+  cli.add_option("--split", opt.set.split, "Split to evaluate")->capture_default_str();
+  cli.add_option("--evaluator", evaluator_path,
+                 "Evaluator weights: the official finest.tar or our .safetensors")->required();
+  cli.add_option("--glove", glove, "Folder with <prefix>_data.npy and <prefix>_words.pkl/_idx.pkl "
+                 "(or <prefix>_words.txt); see docs/evaluator.md. Default: the vectors stored in "
+                 "an evaluator trained by motion-train-eval");
+  cli.add_option("--glove-prefix", glove_prefix, "File prefix of the word vectors")->capture_default_str();
+  cli.add_option("--mean", mean_path, "Normalization mean (default: <data>/Mean.npy; the official "
+                 "protocol uses the evaluator's meta/mean.npy)");
+  cli.add_option("--std", std_path, "Normalization std (default: <data>/Std.npy)");
+  cli.add_option("--repeats", opt.repeats, "Repeats of the whole evaluation")->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  cli.add_option("--mm", mm, "MultiModality on or off")->check(CLI::IsMember({"on", "off"}))
+      ->capture_default_str();
+  cli.add_option("--seed", opt.seed, "Seed of the loader and of the index draws")->capture_default_str();
+  cli.add_option("--diversity-times", opt.diversity_times,
+                 "Diversity pairs (0: the protocol's 300, or 100 when N <= 300)")->capture_default_str();
+  cli.add_option("--batch-size", opt.set.batch_size, "R-precision batch")->capture_default_str();
+  cli.add_option("--min-frames", opt.set.min_frames, "Shortest clip kept")->capture_default_str();
+  cli.add_option("--max-frames", opt.set.max_frames, "Clips must be shorter than this")->capture_default_str();
+  cli.add_option("--fps", opt.set.fps, "Frame rate of the sub-clip time tags")->capture_default_str();
+  cli.add_option("--task", task, "t2m (Table 1), recon (Table 4 'R' row), inpaint, outpaint, prefix, "
+                 "suffix (Table 2)")
+      ->check(CLI::IsMember({"t2m", "recon", "inpaint", "outpaint", "prefix", "suffix"}))
+      ->capture_default_str();
+  cli.add_option("--model", model, "BiPO model (tokenizer + transformer)");
+  cli.add_option("--text-encoder", text_encoder, "Text encoder spec (clip:PATH, builtin)")->capture_default_str();
+  cli.add_flag("--real-only", real_only, "Only the 'Real motion' row");
+  cli.add_flag("--json", json, "JSON instead of a markdown table");
+  cli.add_option("-o,--output", output, "Output file ('-' = stdout)")->capture_default_str();
+  try {
+    cli.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return cli.exit(e);
+  }
+  opt.mm = mm == "on";
+  opt.progress = [](const std::string& line) { fmt::print(stderr, "{}\n", line); };
+  opt.validate();
+  if (!real_only)
+    throw bipo::Error(fmt::format(
+        "task '{}' needs the tokenizer and the BiPO transformer (--model), which this build "
+        "cannot run yet; use --real-only for the 'Real motion' row",
+        task));
+  if (mean_path.empty()) mean_path = (std::filesystem::path(data) / "Mean.npy").string();
+  if (std_path.empty()) std_path = (std::filesystem::path(data) / "Std.npy").string();
+
+  auto evaluator = bipo::load_evaluator(evaluator_path);
+  motion::WordVectors wv;
+  if (!glove.empty()) {
+    wv = motion::WordVectors::load(glove, glove_prefix);
+  } else if (auto stored = bipo::read_evaluator_word_vectors(evaluator_path)) {
+    wv = std::move(*stored);
+  } else {
+    throw bipo::Error(fmt::format("'{}' stores no word vectors: pass the GloVe folder with --glove",
+                                  evaluator_path));
+  }
+  if (wv.dim() != evaluator->config().dim_word)
+    throw bipo::Error(fmt::format("word vectors are {}-d but the evaluator expects {}-d", wv.dim(),
+                                  evaluator->config().dim_word));
+  motion::Normalizer norm;
+  norm.mean = motion::read_npy_f32(mean_path);
+  norm.std = motion::read_npy_f32(std_path);
+  const auto clips = bipo::load_eval_clips(data, opt.set, evaluator->config().dim_pose);
+  fmt::print(stderr, "motion-eval: {} items in split '{}' ({} batches of {})\n", clips.size(),
+             opt.set.split, clips.size() / opt.set.batch_size, opt.set.batch_size);
+
+  std::vector<bipo::EvalRow> rows;
+  rows.push_back(bipo::evaluate_real(evaluator, clips, norm, wv, opt));
+  const std::string text =
+      json ? bipo::format_table_json(rows, fmt::format(R"({{"split": "{}", "seed": {}, "task": "{}"}})",
+                                                       opt.set.split, opt.seed, task))
+           : bipo::format_table_markdown(rows);
+  motion::AtomicFile out(output, false);
+  out.stream() << text;
+  out.commit();
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  return app::run("motion-eval", [&] { return eval_main(argc, argv); });
+}
