@@ -19,3 +19,7 @@ bipo_app_test(synth/clip_deterministic COMMAND sh -c
 bipo_app_test(synth/small_dataset COMMAND sh -c
   "rm -rf ${SYNTH_TMP}/ds && motion-synth --small --clips 6 --mirror -q -o ${SYNTH_TMP}/ds && ls ${SYNTH_TMP}/ds && ls ${SYNTH_TMP}/ds/new_joint_vecs | wc -l"
   PASS_REGEX "Mean.npy\nStd.npy\nall.txt\nnew_joint_vecs\nnew_joints\nsynthetic.json\ntest.txt\ntexts\ntrain.txt\ntrain_val.txt\nval.txt\n12\n?$")
+# The pipeline builds a dataset from nothing (smoke test on two clips).
+bipo_app_test(synth/pipeline_build_synthetic COMMAND sh -c
+  "BIPO_BUILD=${PROJECT_BINARY_DIR} sh ${PROJECT_SOURCE_DIR}/pipelines/build_synthetic.sh ${SYNTH_TMP}/pipe --clips 2 -q && ls ${SYNTH_TMP}/pipe/new_joint_vecs"
+  PASS_REGEX "build_synthetic.sh: 2 clips in .*/pipe\n.*000000.npy\n000001.npy")
