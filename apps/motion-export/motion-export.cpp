@@ -1,0 +1,118 @@
+// motion-export: joints or features -> BVH (Blender, MotionBuilder, Unreal) or GLB (glTF 2.0).
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include "common/app.h"
+#include "common/args.h"
+#include "common/record_io.h"
+#include "motion/bvh.h"
+#include "motion/features.h"
+#include "motion/foot_cleanup.h"
+#include "motion/gltf.h"
+#include "motion/io.h"
+
+using namespace motion;
+
+namespace {
+
+DoubleArray to_double(const FloatArray& a) {
+  DoubleArray d(a.shape);
+  for (size_t i = 0; i < a.data.size(); ++i) d.data[i] = a.data[i];
+  return d;
+}
+
+std::string output_path(const std::string& out, const std::string& name, size_t index, size_t count) {
+  if (count <= 1) return out;
+  // Several records: OUT.bvh -> OUT_<name>.bvh (or OUT_<index>).
+  const std::string ext = file_extension(out);
+  const std::string stem = out.substr(0, out.size() - ext.size());
+  return fmt::format("{}_{}{}", stem, name.empty() ? std::to_string(index) : name, ext);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  return app::run("motion-export", [&]() -> int {
+    CLI::App cli{"Exports joints or features as BVH or glTF binary (GLB), with joint rotations solved from the "
+                 "positions (swing from bone directions, twist from the limb planes, continuous elsewhere).\n\n"
+                 "Example:\n  motion-synth --family walk --seed 1 | motion-features | "
+                 "motion-export --fix-feet -o walk.bvh\n  motion-export clip.npy --axis z-up --units cm -o clip.bvh\n"
+                 "  motion-export clip.npy -o clip.glb"};
+    std::string input = "-", rest = "tpose", units = "m", axis = "y-up";
+    app::CommonOptions common;
+    common.output = "";
+    double fps = 0;
+    bool in_place = false, fix = false;
+    app::add_input(cli, input);
+    cli.add_option("-o,--output", common.output, "Output file: .bvh or .glb (several records: OUT_<name>.ext)")
+        ->required();
+    cli.add_option("--rest-pose", rest, "Rest pose: tpose or first-frame")->check(CLI::IsMember({"tpose", "first-frame"}));
+    cli.add_flag("--in-place", in_place, "Remove the root's horizontal motion");
+    cli.add_option("--fps", fps, "BVH output frame rate (default: the input's)")->check(app::positive());
+    cli.add_option("--units", units, "BVH units: m or cm")->check(CLI::IsMember({"m", "cm"}));
+    cli.add_option("--axis", axis, "BVH up axis: y-up or z-up")->check(CLI::IsMember({"y-up", "z-up"}));
+    cli.add_flag("--fix-feet", fix, "Pin the feet during ground contact first (two-bone IK, blended)");
+    app::add_split(cli, common);
+    app::add_log_level(cli);
+    try {
+      cli.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+      return cli.exit(e);
+    }
+    const std::string ext = file_extension(common.output);
+    if (ext != ".bvh" && ext != ".glb")
+      throw Error(fmt::format("'{}': unknown output format '{}' (expected .bvh or .glb)", common.output, ext));
+    std::vector<Record> records;
+    auto src = app::open_input(input, common.split, RecordKind::kJoints);
+    app::for_each_record(*src, [&](Record& r) { records.push_back(std::move(r)); });
+    if (records.empty()) throw Error(fmt::format("'{}': no records", input));
+    for (size_t i = 0; i < records.size(); ++i) {
+      Record& r = records[i];
+      const std::string what = fmt::format("record {} ('{}')", i, r.name);
+      DoubleArray contacts;
+      FloatArray joints;
+      if (r.kind == RecordKind::kFeatures) {
+        const FloatArray f = r.floats();
+        const Skeleton& skel = Skeleton::by_feature_dim(static_cast<int>(f.dim(1)));
+        check_features(f, skel, what);
+        joints = recover_joints(f, skel);
+        contacts = contacts_from_features(f);
+      } else if (r.kind == RecordKind::kJoints) {
+        joints = r.floats();
+      } else {
+        throw Error(fmt::format("{}: expected joints or features, got {}", what, record_kind_name(r.kind)));
+      }
+      const Skeleton& skel = Skeleton::by_joint_count(static_cast<int>(joints.ndim() == 3 ? joints.dim(1) : 0));
+      check_joints(joints, skel, what);
+      DoubleArray j = to_double(joints);
+      if (fix) {
+        if (contacts.data.empty()) contacts = contacts_from_joints(skel, j);
+        const double before = foot_skating_cm_s(skel, j, contacts, r.fps);
+        j = fix_feet(skel, j, contacts);
+        app::info("{}: foot skating {:.2f} -> {:.2f} cm/s", what, before, foot_skating_cm_s(skel, j, contacts, r.fps));
+      }
+      const std::string out = output_path(common.output, r.name, i, records.size());
+      const RestPoseKind rk = rest == "tpose" ? RestPoseKind::kTPose : RestPoseKind::kFirstFrame;
+      if (ext == ".bvh") {
+        BvhExportOptions opt;
+        opt.rest = rk;
+        opt.in_place = in_place;
+        opt.fps = fps;
+        opt.units_scale = units == "cm" ? 100.0 : 1.0;
+        opt.axis = axis == "z-up" ? UpAxis::kZUp : UpAxis::kYUp;
+        PoseTrack track;
+        write_bvh(out, make_bvh(skel, j, r.fps, opt, &track));
+        app::info("wrote '{}' ({} frames, largest frame-to-frame joint rotation {:.1f} deg)", out,
+                  track.root_pos.dim(0), max_rotation_jump_deg(track));
+      } else {
+        GlbOptions opt;
+        opt.rest = rk;
+        opt.in_place = in_place;
+        opt.name = r.name.empty() ? "motion" : r.name;
+        write_glb(out, make_glb(skel, j, r.fps, opt));
+        app::info("wrote '{}' ({} frames)", out, j.dim(0));
+      }
+    }
+    return 0;
+  });
+}

@@ -1,0 +1,61 @@
+// motion-import: another rig's BVH (CMU, Mixamo, custom) -> our 22-joint positions at 20 fps.
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include "common/app.h"
+#include "common/args.h"
+#include "common/record_io.h"
+#include "motion/bvh.h"
+#include "motion/features.h"
+#include "motion/io.h"
+
+using namespace motion;
+
+int main(int argc, char** argv) {
+  return app::run("motion-import", [&]() -> int {
+    CLI::App cli{"Imports a BVH from another skeleton as our 22-joint positions (metres, Y up, 20 fps), or as "
+                 "263-dim features with --features. Joint names are mapped by a preset (auto-detected: ours, mixamo, "
+                 "cmu) or a map file; units and the up axis are detected or given.\n\n"
+                 "Example:\n  motion-import capture.bvh --preset cmu | motion-features | motion-tokenize > tokens.bvs\n"
+                 "  motion-import mixamo.bvh --features -o clip.npy"};
+    std::string input;
+    app::CommonOptions common;
+    BvhImportOptions opt;
+    bool features = false, show_map = false;
+    cli.add_option("input", input, "BVH file")->required();
+    app::add_output(cli, common);
+    cli.add_option("--preset", opt.preset, "Joint-name preset: auto, ours, mixamo, cmu")
+        ->check(CLI::IsMember({"auto", "ours", "mixamo", "cmu"}));
+    cli.add_option("--map", opt.map_file, "Joint map file: lines 'our_joint = their_joint' ('#' comments)");
+    cli.add_option("--units", opt.units, "File units: auto, m, cm, mm, in")->check(CLI::IsMember({"auto", "m", "cm", "mm", "in"}));
+    cli.add_option("--axis", opt.axis, "File up axis: auto, y-up, z-up")->check(CLI::IsMember({"auto", "y-up", "z-up"}));
+    cli.add_option("--fps", opt.fps, "Output frame rate")->check(app::positive());
+    cli.add_flag("--features", features, "Write 263-dim features instead of joints");
+    cli.add_flag("--show-map", show_map, "Print the joint mapping on stderr");
+    app::add_log_level(cli);
+    try {
+      cli.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+      return cli.exit(e);
+    }
+    const Skeleton& skel = Skeleton::t2m();
+    BvhImportReport rep;
+    const DoubleArray j = import_bvh(read_bvh(input), skel, opt, &rep);
+    app::info("'{}': preset {}, {} units -> m x{}, {}, {:.2f} fps -> {} frames at {} fps", input, rep.preset,
+              opt.units, rep.scale, rep.axis, rep.source_fps, j.dim(0), opt.fps);
+    if (show_map)
+      for (const auto& m : rep.mapped) fmt::print(stderr, "  {}\n", m);
+    FloatArray jf(j.shape);
+    for (size_t i = 0; i < j.data.size(); ++i) jf.data[i] = static_cast<float>(j.data[i]);
+    std::string name = input.substr(input.find_last_of('/') + 1);
+    name = name.substr(0, name.size() - file_extension(name).size());
+    Record r = features ? Record::features(name, extract_features(jf)) : Record::joints(name, jf);
+    r.fps = opt.fps;
+    r.meta["source"] = input;
+    r.meta["import_preset"] = rep.preset;
+    auto sink = app::open_output(common.output);
+    sink->write(r);
+    sink->close();
+    return 0;
+  });
+}
