@@ -13,8 +13,8 @@ bipo_app_test(export/bad_extension COMMAND sh -c
 bipo_app_test(export/bad_flag_value COMMAND sh -c "motion-export - --units km -o ${IX_TMP}/x.bvh; echo status=$?"
   PASS_REGEX "--units.*\nstatus=2")
 bipo_app_test(export/wrong_shape COMMAND sh -c
-  "motion-parts --help >/dev/null; printf '\\223NUMPY\\001\\000v\\000{\"descr\": \"<f4\", \"fortran_order\": False, \"shape\": (2, 5), }                                         \\n\\000\\000\\000\\000\\000\\000\\000\\000\\000\\000\\000\\000\\000\\000\\000\\000\\000\\000\\000\\000\\000\\000\\000\\000\\000\\000\\000\\000\\000\\000\\000\\000\\000\\000\\000\\000\\000\\000\\000\\000' > ${IX_TMP}/bad.npy; motion-export ${IX_TMP}/bad.npy -o ${IX_TMP}/bad.bvh; echo status=$?"
-  PASS_REGEX "motion-export: error: .*\nstatus=[1-9]")
+  "motion-export ${IX_SAMPLE}/Mean.npy -o ${IX_TMP}/bad.bvh; echo status=$?; ls ${IX_TMP}/bad.bvh 2>&1"
+  PASS_REGEX "motion-export: error: .*Mean.npy.*\\(263,\\).*\nstatus=[1-9]\n.*No such file")
 # Happy paths: a synthetic walk's features -> BVH (pinned feet) -> import -> features; GLB.
 bipo_app_test(export/walk_bvh_roundtrip COMMAND sh -c
   "motion-synth --family walk --seconds 3 --seed 2 -o - | motion-features -o ${IX_TMP}/walk.npy && motion-export ${IX_TMP}/walk.npy --fix-feet --axis z-up --units cm -o ${IX_TMP}/walk.bvh --log-level info && head -3 ${IX_TMP}/walk.bvh && motion-import ${IX_TMP}/walk.bvh --preset ours --features -o ${IX_TMP}/walk_back.npy --log-level info && motion-info ${IX_TMP}/walk_back.npy"
