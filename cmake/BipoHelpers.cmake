@@ -2,6 +2,9 @@
 # Adds the executable apps/<name>/<name>.cpp, linked with apps/common. TORCH links libbipo.
 function(bipo_add_app name)
   cmake_parse_arguments(ARG "TORCH;TRAIN" "" "SOURCES" ${ARGN})
+  if((ARG_TORCH OR ARG_TRAIN) AND NOT BIPO_WITH_TORCH)
+    return()  # a libbipo tool in a build without LibTorch
+  endif()
   add_executable(${name} ${CMAKE_CURRENT_SOURCE_DIR}/${name}.cpp ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE app_common)
   if(ARG_TORCH OR ARG_TRAIN)
