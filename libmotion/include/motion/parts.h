@@ -1,5 +1,7 @@
 // The body-part split of BiPO/ParCo (`whole2parts` / `parts2whole`): HumanML3D's 263 dims into
-// Root 7, R_Leg 50, L_Leg 50, Backbone 60, R_Arm 60, L_Arm 60 (KIT: five parts, shared joint 3).
+// Root 7, R_Leg 50, L_Leg 50, Backbone 60, R_Arm 60, L_Arm 60. KIT's 251 dims use the same six
+// names: Root 7, R_Leg 62 (joints 11-15), L_Leg 62 (16-20), Backbone 48 (1-4), R_Arm 48
+// (3, 5, 6, 7), L_Arm 48 (3, 8, 9, 10); the shared joint is 3 instead of 9.
 #pragma once
 
 #include <string>
@@ -30,9 +32,11 @@ struct PartLayout {
   static const PartLayout& by_feature_dim(int dim);
 };
 
-// feats: [T, D] -> n_parts arrays [T, D_p].
+// feats: [..., T, D] -> n_parts arrays [..., T, D_p] (any leading dims). Throws motion::Error
+// with the expected and actual shape.
 std::vector<FloatArray> split_parts(const FloatArray& feats, const PartLayout& layout = PartLayout::t2m());
-// parts: n_parts arrays [T, D_p] -> [T, D]. Shared indices are averaged.
+// parts: n_parts arrays [..., T, D_p] with equal leading dims -> [..., T, D]. Shared indices
+// are averaged in float32, summed in shared_sum_order (bit-identical to parts2whole 'Avg').
 FloatArray merge_parts(const std::vector<FloatArray>& parts, const PartLayout& layout = PartLayout::t2m());
 
 }  // namespace motion
