@@ -55,8 +55,8 @@ log "$(tail -n 1 "$out/summary.txt")"
 if [ $preview -eq 1 ] && [ "$n_preview" -gt 0 ]; then
   # The first N clips of the split: record streams concatenate, so one motion-features call
   # per clip builds the preview stream.
-  ids=$(motion-info "$out/features.bipo" --json | head -n "$n_preview" |
-        sed -n 's/.*"name":"\([^"]*\)".*/\1/p')
+  # summary.txt lines: index, name, kind, ... (awk reads it all: no SIGPIPE under pipefail).
+  ids=$(awk -v n="$n_preview" '$1 ~ /^[0-9]+$/ && $1 < n { print $2 }' "$out/summary.txt")
   [ -n "$ids" ] || { echo "prepare_dataset.sh: error: no clips to preview" >&2; exit 1; }
   tmp=$(mktemp "$out/.preview.XXXXXX")
   trap 'rm -f "$tmp"' EXIT

@@ -48,6 +48,18 @@ void require_kind(const motion::Record& r, motion::RecordKind kind) {
                                     motion::record_kind_name(r.kind), motion::shape_str(r.payload.shape)));
 }
 
+const motion::Skeleton& skeleton_of_features(const motion::FloatArray& feats) {
+  if (feats.ndim() != 2)
+    throw motion::Error(fmt::format("expected features [N, D], got {}", motion::shape_str(feats.shape)));
+  return motion::Skeleton::by_feature_dim(static_cast<int>(feats.dim(1)));
+}
+
+const motion::Skeleton& skeleton_of_joints(const motion::FloatArray& joints) {
+  if (joints.ndim() != 3 || joints.dim(2) != 3)
+    throw motion::Error(fmt::format("expected joints [T, J, 3], got {}", motion::shape_str(joints.shape)));
+  return motion::Skeleton::by_joint_count(static_cast<int>(joints.dim(1)));
+}
+
 void require_finite(const motion::FloatArray& a, const char* what) {
   const int64_t row = a.ndim() > 1 ? a.numel() / std::max<int64_t>(1, a.dim(0)) : 1;
   for (int64_t i = 0; i < a.numel(); ++i) {

@@ -9,6 +9,7 @@
 #include "motion/array.h"
 #include "motion/error.h"
 #include "motion/record.h"
+#include "motion/skeleton.h"
 
 namespace app {
 
@@ -26,6 +27,10 @@ void for_each_record(motion::RecordSource& src, const std::function<void(motion:
 
 // Throws motion::Error unless the record is of `kind` ("expected features, got joints").
 void require_kind(const motion::Record& r, motion::RecordKind kind);
+// The skeleton of features [N, D] (by D) or joints [T, J, 3] (by J); throws motion::Error
+// giving the expected and the actual shape.
+const motion::Skeleton& skeleton_of_features(const motion::FloatArray& feats);
+const motion::Skeleton& skeleton_of_joints(const motion::FloatArray& joints);
 // Throws motion::Error naming the first NaN/inf (frame and column) of a float payload.
 void require_finite(const motion::FloatArray& a, const char* what);
 

@@ -23,7 +23,8 @@ int main(int argc, char** argv) {
     cli->add_flag("--no-uniform-skeleton", no_uniform,
                   "Skip retargeting to the target bone lengths (inputs that already have them)");
     cli->add_option("--feet-threshold", fo.feet_threshold,
-                    "Foot contact threshold: squared displacement per frame, m^2")
+                    "Foot contact threshold: squared displacement per frame in m^2; negative = "
+                    "the skeleton's own (0.002 for t2m, 0.05 for KIT)")
         ->type_name("M2");
     app::parse(*cli, argc, argv);
     fo.uniform_skeleton = !no_uniform;
@@ -35,10 +36,10 @@ int main(int argc, char** argv) {
       app::require_kind(r, motion::RecordKind::kJoints);
       const auto joints = r.floats();  // [T, 22, 3]
       app::require_finite(joints, "joints");
-      motion::check_joints(joints, *fo.skeleton, "joints");
-      if (joints.dim(0) < 2)
-        throw motion::Error(fmt::format("joints: expected at least 2 frames, got {}", joints.dim(0)));
-      motion::Record out = motion::Record::features(r.name, motion::extract_features(joints, fo));
+      motion::FeatureOptions opt = fo;
+      opt.skeleton = &app::skeleton_of_joints(joints);  // t2m (22 joints) or kit (21)
+      motion::check_joints(joints, *opt.skeleton, "joints");
+      motion::Record out = motion::Record::features(r.name, motion::extract_features(joints, opt));
       out.fps = r.fps;
       out.captions = r.captions;
       out.meta = r.meta;

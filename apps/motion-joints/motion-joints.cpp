@@ -27,7 +27,7 @@ int main(int argc, char** argv) {
         throw motion::Error("features are normalized: denormalize them first (motion-norm --denormalize)");
       const auto feats = r.floats();  // [N, D]
       app::require_finite(feats, "features");
-      const auto& skel = motion::Skeleton::by_feature_dim(static_cast<int>(feats.ndim() == 2 ? feats.dim(1) : 0));
+      const auto& skel = app::skeleton_of_features(feats);
       motion::check_features(feats, skel, "features");
       motion::Record out = motion::Record::joints(r.name, motion::recover_joints(feats, skel));
       out.fps = r.fps;

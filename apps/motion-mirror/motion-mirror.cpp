@@ -31,14 +31,14 @@ int main(int argc, char** argv) {
       const auto a = r.floats();
       if (r.kind == motion::RecordKind::kJoints) {
         app::require_finite(a, "joints");
-        const auto& skel = motion::Skeleton::by_joint_count(static_cast<int>(a.ndim() == 3 ? a.dim(1) : 0));
+        const auto& skel = app::skeleton_of_joints(a);
         motion::check_joints(a, skel, "joints");
         r.payload = motion::make_npy(motion::mirror_joints(a, skel));
       } else {
         if (r.meta.value("normalized", false))
           throw motion::Error("features are normalized: denormalize them first (motion-norm --denormalize)");
         app::require_finite(a, "features");
-        const auto& skel = motion::Skeleton::by_feature_dim(static_cast<int>(a.ndim() == 2 ? a.dim(1) : 0));
+        const auto& skel = app::skeleton_of_features(a);
         motion::check_features(a, skel, "features");
         r.payload = motion::make_npy(motion::mirror_features(a, skel));
       }

@@ -65,6 +65,27 @@ size_t read_some(std::istream& in, void* dst, size_t n) {
   return static_cast<size_t>(in.gcount());
 }
 
+// Reads n bytes into `buf` in growing chunks, so that a corrupt length fails on end of input
+// rather than on a huge allocation: the buffer never exceeds twice what the input holds.
+// Returns the number of bytes read (less than n only at end of input).
+template <typename Buffer>
+uint64_t read_growing(std::istream& in, uint64_t n, Buffer& buf) {
+  buf.clear();
+  uint64_t have = 0;
+  while (have < n) {
+    const uint64_t chunk = std::min<uint64_t>(std::max<uint64_t>(have, 1 << 12), 1 << 26);
+    const size_t k = static_cast<size_t>(std::min<uint64_t>(chunk, n - have));
+    buf.resize(static_cast<size_t>(have) + k);
+    const size_t g = read_some(in, &buf[static_cast<size_t>(have)], k);
+    have += g;
+    if (g < k) {
+      buf.resize(static_cast<size_t>(have));
+      break;
+    }
+  }
+  return have;
+}
+
 DType parse_dtype_name(const std::string& s, const std::string& what) {
   for (int i = 0; i <= static_cast<int>(DType::kF64); ++i) {
     const auto t = static_cast<DType>(i);
@@ -262,7 +283,7 @@ std::string RecordReader::where(const std::string& name) const {
 
 void RecordReader::read_stream_header(const uint8_t* magic_already, size_t n_already) {
   uint8_t h[kStreamHeaderSize];
-  std::memcpy(h, magic_already, n_already);
+  if (n_already) std::memcpy(h, magic_already, n_already);  // memcpy from nullptr is UB even for 0 bytes
   const size_t got = n_already + read_some(in_, h + n_already, sizeof h - n_already);
   if (got < sizeof kStreamMagic || std::memcmp(h, kStreamMagic, sizeof kStreamMagic) != 0) {
     if (got == 0) throw Error(fmt::format("{}: empty input, expected a record stream", what_));
@@ -323,8 +344,8 @@ std::optional<Record> RecordReader::next() {
     if (json_len > kMaxJsonHeader)
       throw Error(fmt::format("{}: JSON header of {} bytes is too large (at most {})", where(""),
                               json_len, kMaxJsonHeader));
-    std::string json(json_len, '\0');
-    const size_t got_json = read_some(in_, json.data(), json_len);
+    std::string json;
+    const size_t got_json = static_cast<size_t>(read_growing(in_, json_len, json));
     if (got_json < json_len)
       throw Error(fmt::format("{}: truncated JSON header: expected {} bytes, got {}", where(""),
                               json_len, got_json));
@@ -394,18 +415,9 @@ std::optional<Record> RecordReader::next() {
       if (!j["meta"].is_object()) throw Error(fmt::format("{}: \"meta\" is not an object", at));
       r.meta = std::move(j["meta"]);
     }
-    // Read in chunks so that a corrupt length fails on end of input, not on a huge allocation.
-    constexpr size_t kChunk = 1 << 24;
-    uint64_t have = 0;
-    while (have < payload_len) {
-      const size_t n = static_cast<size_t>(std::min<uint64_t>(kChunk, payload_len - have));
-      r.payload.bytes.resize(static_cast<size_t>(have) + n);
-      const size_t g = read_some(in_, r.payload.bytes.data() + have, n);
-      have += g;
-      if (g < n)
-        throw Error(fmt::format("{}: truncated payload: expected {} bytes, got {}", at,
-                                payload_len, have));
-    }
+    const uint64_t have = read_growing(in_, payload_len, r.payload.bytes);
+    if (have < payload_len)
+      throw Error(fmt::format("{}: truncated payload: expected {} bytes, got {}", at, payload_len, have));
     const uint32_t crc = crc32_of(r.payload.bytes.data(), r.payload.bytes.size());
     if (kVerifyCrc && crc != payload_crc)
       throw Error(fmt::format("{}: payload checksum mismatch: expected {:08x}, got {:08x}", at,

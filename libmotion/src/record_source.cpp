@@ -1,5 +1,6 @@
 // RecordSource and RecordSink: the inputs and outputs every app accepts (motion/record.h).
 #include <fmt/format.h>
+#include <fcntl.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -27,7 +28,12 @@ bool is_npy_image(const uint8_t* data, size_t size) {
 // deciding how to parse them (stdin may carry a stream or a .npy image).
 class FdBuf : public std::streambuf {
  public:
-  explicit FdBuf(int fd) : fd_(fd), buf_(1 << 16) { setg(buf_.data(), buf_.data(), buf_.data()); }
+  explicit FdBuf(int fd, bool owned = false) : fd_(fd), owned_(owned), buf_(1 << 16) {
+    setg(buf_.data(), buf_.data(), buf_.data());
+  }
+  ~FdBuf() override {
+    if (owned_) ::close(fd_);
+  }
 
   // Makes at least n bytes (fewer at end of input) available without consuming them.
   size_t peek(uint8_t* dst, size_t n) {
@@ -84,8 +90,21 @@ class FdBuf : public std::streambuf {
     }
   }
   int fd_;
+  bool owned_;
   std::vector<char> buf_;
 };
+
+std::vector<uint8_t> read_all(std::istream& in) {
+  std::vector<uint8_t> bytes;
+  char buf[1 << 16];
+  while (true) {
+    in.read(buf, sizeof buf);
+    const auto g = in.gcount();
+    if (g <= 0) break;
+    bytes.insert(bytes.end(), buf, buf + g);
+  }
+  return bytes;
+}
 
 std::string stem_of(const std::string& path) { return fs::path(path).stem().string(); }
 
@@ -154,14 +173,7 @@ RecordSource::RecordSource(const std::string& path, const std::string& split,
     if (n == 0) throw Error("<stdin>: empty input, expected a record stream or a .npy image");
     m.stream = std::make_unique<std::istream>(m.fdbuf.get());
     if (is_npy_image(head, n)) {
-      std::vector<uint8_t> bytes;
-      char buf[1 << 16];
-      while (true) {
-        m.stream->read(buf, sizeof buf);
-        const auto g = m.stream->gcount();
-        if (g <= 0) break;
-        bytes.insert(bytes.end(), buf, buf + g);
-      }
+      const auto bytes = read_all(*m.stream);
       m.single = record_from_npy(parse_npy(bytes.data(), bytes.size(), what_), "stdin", what_);
       return;
     }
@@ -178,21 +190,23 @@ RecordSource::RecordSource(const std::string& path, const std::string& split,
     return;
   }
   if (!fs::exists(path, ec)) throw Error(fmt::format("{}: no such file", what_));
-  auto file = std::make_unique<std::ifstream>(path, std::ios::binary);
-  if (!*file) throw Error(fmt::format("{}: cannot open: {}", what_, std::strerror(errno)));
+  // Read through a file descriptor rather than seeking back, so that FIFOs and process
+  // substitutions (<(motion-features ...)) work like files.
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) throw Error(fmt::format("{}: cannot open: {}", what_, std::strerror(errno)));
+  m.fdbuf = std::make_unique<FdBuf>(fd, true);
   uint8_t head[8] = {};
-  file->read(reinterpret_cast<char*>(head), sizeof head);
-  const size_t n = static_cast<size_t>(file->gcount());
+  const size_t n = m.fdbuf->peek(head, sizeof head);
+  m.stream = std::make_unique<std::istream>(m.fdbuf.get());
   if (is_record_stream(head, n)) {
-    file->clear();
-    file->seekg(0);
-    m.stream = std::move(file);
     m.reader = std::make_unique<RecordReader>(*m.stream, what_);
     return;
   }
   if (is_npy_image(head, n) || file_extension(path) == ".npy") {
-    file.reset();
-    Record r = record_from_npy(read_npy(path), stem_of(path), what_);
+    const auto bytes = read_all(*m.stream);
+    m.stream.reset();
+    m.fdbuf.reset();
+    Record r = record_from_npy(parse_npy(bytes.data(), bytes.size(), what_), stem_of(path), what_);
     r.captions = sibling_captions(path);
     m.single = std::move(r);
     return;

@@ -17,7 +17,7 @@ bipo_app_test(features/nan COMMAND ${CASE} fail
   "motion-features: error: '${FIX}/joints_nan.npy': record 0 ('joints_nan'): joints: expected finite values, got nan at frame 2, column 16"
   [=[motion-features $FIX/joints_nan.npy -o $TMP/out.npy]=])
 bipo_app_test(features/wrong_shape COMMAND ${CASE} fail
-  "motion-features: error: '${FIX}/joints_bad_shape.npy': record 0 ('joints_bad_shape'): joints: "
+  "motion-features: error: '${FIX}/joints_bad_shape.npy': record 0 ('joints_bad_shape'): no skeleton has 20 joints (t2m: 22, kit: 21)"
   [=[motion-features $FIX/joints_bad_shape.npy -o $TMP/out.npy]=])
 bipo_app_test(features/wrong_kind COMMAND ${CASE} fail
   "motion-features: error: '${FIX}/tokens.npy': record 0 ('tokens'): expected joints, got tokens of shape (6, 4)"

@@ -6,7 +6,7 @@ bipo_app_test(parts/missing_input COMMAND ${CASE} fail
 bipo_app_test(parts/no_subcommand COMMAND ${CASE} fail
   "motion-parts: error: A subcommand is required (see --help)" [=[motion-parts]=])
 bipo_app_test(parts/bad_flag_value COMMAND ${CASE} fail
-  "record 0 ('012314'): unknown part 'Tail'"
+  "record 0 ('012314'): unknown body part 'Tail' (layout 't2m' has: Root, R_Leg, L_Leg, Backbone, R_Arm, L_Arm)"
   [=[motion-parts split $DATA/humanml3d-samples/new_joint_vecs/012314.npy --part Tail -o $TMP/out.bipo]=])
 bipo_app_test(parts/merge_needs_all COMMAND ${CASE} fail
   "record 0 ('012314'): merge needs all parts [Root, R_Leg, L_Leg, Backbone, R_Arm, L_Arm], got meta.parts [\"L_Arm\"]"

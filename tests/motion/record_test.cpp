@@ -6,6 +6,9 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <thread>
+
+#include <sys/stat.h>
 
 #include "motion/error.h"
 #include "motion/io.h"
@@ -277,4 +280,19 @@ TEST_CASE("record source reads a dataset folder", "[record][data]") {
     names.push_back(r->name);
   }
   CHECK(names == std::vector<std::string>{"012314", "M010655"});  // train.txt order
+}
+
+TEST_CASE("record source reads a FIFO like a file", "[record]") {
+  const std::string path = bipo_test::temp_dir("record_fifo") + "/stream.fifo";
+  REQUIRE(mkfifo(path.c_str(), 0600) == 0);
+  const auto bytes = encode_record_stream(golden_v1_records());
+  std::thread writer([&] {
+    std::ofstream out(path, std::ios::binary);
+    out.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+  });
+  RecordSource src(path);
+  int n = 0;
+  while (src.next()) ++n;
+  writer.join();
+  CHECK(n == 3);
 }
