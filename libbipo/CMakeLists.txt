@@ -16,6 +16,7 @@ file(GLOB BIPO_TRAIN_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/train
 if(BIPO_TRAIN_SOURCES)
   add_library(bipo_train STATIC ${BIPO_TRAIN_SOURCES})
   target_include_directories(bipo_train PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/train/include)
-  target_link_libraries(bipo_train PUBLIC bipo)
+  target_link_libraries(bipo_train PUBLIC bipo PRIVATE ${OpenCV_LIBS})
+  target_include_directories(bipo_train PRIVATE ${OpenCV_INCLUDE_DIRS})
   target_precompile_headers(bipo_train REUSE_FROM bipo_pch)
 endif()

@@ -226,7 +226,8 @@ torch::Tensor QuantizerImpl::tile(const torch::Tensor& x, torch::Generator* rng)
   const int64_t reps = (n_codes_ + n - 1) / n;
   auto out = x.repeat({reps, 1});
   const double std = 0.01 / std::sqrt(static_cast<double>(code_dim_));
-  auto noise = rng ? torch::randn(out.sizes(), *rng, out.options())
+  // A CPU generator (seeded, saved for resume) drives the noise whatever the device.
+  auto noise = rng ? torch::randn(out.sizes(), *rng, out.options().device(torch::kCPU)).to(out.device())
                    : torch::randn(out.sizes(), out.options());
   return out + noise * std;
 }

@@ -1,0 +1,91 @@
+// Training the part VQ-VAEs with the official recipe (spec 2.5): SmoothL1 reconstruction per
+// part, 0.5 x velocity loss, 0.02 x commitment, AdamW (0.9, 0.99), linear warm-up, step decay,
+// EMA-reset codebooks. Unlike the official script, the full state (weights, quantizer EMA
+// accumulators, optimizer moments, noise generator, iteration) is saved, so a run resumes
+// exactly.
+#pragma once
+
+#include <torch/torch.h>
+
+#include <array>
+
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "bipo/tokenizer.h"
+#include "motion/array.h"
+
+namespace bipo_train {
+
+struct VQTrainOptions {
+  int batch_size = 256;
+  int window = 64;                      // frames per training window
+  int64_t warmup = 1000;                // warm-up iterations 1..warmup-1, lr * (it+1) / (warmup+1)
+  int64_t iterations = 300000;          // iterations after the warm-up
+  double lr = 2e-4;
+  std::vector<int64_t> milestones = {200000};  // of the post-warm-up iterations
+  double gamma = 0.05;
+  double weight_decay = 0.0;
+  double beta1 = 0.9, beta2 = 0.99;
+  double commit = 0.02;                 // commitment loss weight
+  double vel = 0.5;                     // velocity loss weight
+  std::string recon = "l1_smooth";      // l1_smooth (beta 1), l1 or l2
+  uint64_t seed = 123;
+  void validate() const;                // throws bipo::Error naming the bad field
+  nlohmann::json to_json() const;
+  static VQTrainOptions from_json(const nlohmann::json& j);
+};
+
+struct StepStats {
+  int64_t iteration = 0;                // 1-based, warm-up included
+  double lr = 0, loss = 0, recon = 0, commit = 0, vel = 0;
+  std::vector<double> perplexity;       // per part, of this batch
+  std::vector<int> codes_used;          // per part, distinct codes in this batch
+};
+
+struct ValStats {
+  double feature_l1 = 0;  // mean |x - x_hat| of normalized features
+  double mpjpe_mm = 0;    // mean per-joint position error of recovered joints, mm
+  int64_t n_clips = 0;
+};
+
+class VQTrainer {
+ public:
+  // Trains `tok` in place (its net must be freshly built or loaded; the trainer switches it
+  // between train and eval mode).
+  VQTrainer(bipo::Tokenizer& tok, VQTrainOptions opt);
+
+  int64_t iteration() const { return it_; }  // iterations done
+  int64_t total_iterations() const;
+  bool done() const { return it_ >= total_iterations(); }
+  double lr_at(int64_t iteration) const;     // lr used by 1-based iteration `iteration`
+
+  // One iteration on normalized windows [B, T, D] (any device). Returns the batch statistics.
+  StepStats step(const torch::Tensor& batch);
+
+  // Tokenize + detokenize each clip (unnormalized [T, D], cut to a multiple of 4), in eval mode.
+  ValStats validate(const std::vector<motion::FloatArray>& clips);
+
+  // The resume state: quantizer EMA, optimizer moments, generator and iteration (the weights
+  // are in the tokenizer file). Written atomically.
+  void save_state(const std::string& path) const;
+  void load_state(const std::string& path);
+
+  const VQTrainOptions& options() const { return opt_; }
+
+ private:
+  torch::Tensor recon_loss(const torch::Tensor& a, const torch::Tensor& b) const;
+  bipo::Tokenizer& tok_;
+  VQTrainOptions opt_;
+  std::unique_ptr<torch::optim::AdamW> optim_;
+  std::vector<torch::Tensor> vel_index_;  // per part [V_p] slots of the velocity dims
+  torch::Generator gen_;
+  int64_t it_ = 0;
+};
+
+// A loss-curve plot (training loss and reconstruction, log scale, validation MPJPE on the
+// right) written as PNG. Rows of `csv_rows`: iteration, loss, recon, val_mpjpe (NaN = none).
+void write_loss_plot(const std::string& path, const std::vector<std::array<double, 4>>& rows);
+
+}  // namespace bipo_train
