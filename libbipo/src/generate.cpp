@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include <malloc.h>
+
 #include <cmath>
 #include <limits>
 
@@ -17,6 +19,11 @@ void SampleOptions::validate(const TransformerConfig& config) const {
   if (length < 0 || length > config.max_tokens())
     throw Error(fmt::format("sampling: length must be in [1, {}] tokens (0 = from END), got {}",
                             config.max_tokens(), length));
+}
+
+void keep_freed_memory() {
+  mallopt(M_MMAP_THRESHOLD, 1 << 30);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
 }
 
 torch::Tensor sample_tokens(const torch::Tensor& logits, const SampleOptions& opts, torch::Generator& gen,

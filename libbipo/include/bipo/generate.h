@@ -34,6 +34,11 @@ struct GenerateResult {
   torch::Tensor lengths;  // [B] int64: min over parts of the first END (T if none)
 };
 
+// Tells glibc malloc to keep freed memory in the heap (large mmap threshold, no trimming), so
+// that the per-op tensors of the decoding loops reuse warm pages instead of faulting in fresh
+// ones (10-15 us per page fault on the target VMs). Process-wide: tools call it once at start.
+void keep_freed_memory();
+
 // clip [B, clip_dim] -> tokens. Deterministic for a given seed, options and batch composition.
 // The model must be in eval mode. Throws bipo::Error on bad options or shapes.
 GenerateResult generate(BipoTransformer& model, const torch::Tensor& clip, const SampleOptions& opts);

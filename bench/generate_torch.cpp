@@ -1,0 +1,205 @@
+// Generation and editing timings of the BiPO transformer with random weights.
+//
+//   bench_generate_torch [--config paper|small] [--batch B] [--threads N] [--passes K]
+//                        [--steps S] [--repeat R] [--default-malloc] [--gemm]
+//
+// Reports ms per batch and per motion for: the AR phase with the KV cache, the AR phase
+// recomputing the prefix (the official code path), the refinement, a full generation with and
+// without refinement, and an inpainting edit (middle 50% of 49 tokens, all parts) and an arm edit.
+// --passes / --steps time only the first K refinement passes / S AR steps and scale them to the
+// full 25 / 51 (labelled "est"), to keep runs short on a shared 2-core machine.
+#include <torch/torch.h>
+
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+
+#include "bipo/edit.h"
+#include "bipo/generate.h"
+#include "bipo/transformer.h"
+
+using namespace bipo;
+
+namespace {
+
+double now_ms() {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+template <typename F>
+double best_of(int repeat, F&& f) {
+  double best = 1e300;
+  for (int r = 0; r < repeat; ++r) {
+    const double t0 = now_ms();
+    f();
+    best = std::min(best, now_ms() - t0);
+  }
+  return best;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string config = "small";
+  int64_t batch = 1, passes = 25, steps = 51;
+  int threads = 0, repeat = 1;
+  bool keep_memory = true, gemm = false;
+  for (int i = 1; i < argc; ++i) {
+    auto next = [&]() -> const char* {
+      if (i + 1 >= argc) {
+        std::fprintf(stderr, "bench_generate_torch: %s needs a value\n", argv[i]);
+        std::exit(2);
+      }
+      return argv[++i];
+    };
+    if (!std::strcmp(argv[i], "--config")) config = next();
+    else if (!std::strcmp(argv[i], "--batch")) batch = std::atol(next());
+    else if (!std::strcmp(argv[i], "--threads")) threads = std::atoi(next());
+    else if (!std::strcmp(argv[i], "--passes")) passes = std::atol(next());
+    else if (!std::strcmp(argv[i], "--steps")) steps = std::atol(next());
+    else if (!std::strcmp(argv[i], "--repeat")) repeat = std::atoi(next());
+    else if (!std::strcmp(argv[i], "--default-malloc")) keep_memory = false;
+    else if (!std::strcmp(argv[i], "--gemm")) gemm = true;
+    else {
+      std::fprintf(stderr, "bench_generate_torch: unknown argument '%s'\n", argv[i]);
+      return 2;
+    }
+  }
+  if (threads > 0) torch::set_num_threads(threads);
+  if (keep_memory) keep_freed_memory();
+  TransformerConfig cfg;  // paper: 6 x 256, 14 layers, 16 heads
+  if (config == "small") {
+    cfg.embed_dim = 64;
+    cfg.num_layers = 4;
+    cfg.n_head = 4;
+  } else if (config != "paper") {
+    std::fprintf(stderr, "bench_generate_torch: --config must be paper or small\n");
+    return 2;
+  }
+  torch::manual_seed(1);
+  BipoTransformer model(cfg);
+  model->eval();
+  torch::NoGradGuard ng;
+  const auto clip = torch::randn({batch, cfg.clip_dim});
+  const char* blas = std::getenv("OPENBLAS_NUM_THREADS");
+  std::printf("config %s (6 x %ld, %ld layers, %ld heads), batch %ld, torch threads %d, OPENBLAS_NUM_THREADS %s, malloc %s\n",
+              config.c_str(), (long)cfg.embed_dim, (long)cfg.num_layers, (long)cfg.n_head, (long)batch,
+              torch::get_num_threads(), blas ? blas : "(unset)", keep_memory ? "keep freed memory" : "default");
+  const int64_t T = cfg.max_tokens();
+  if (gemm) {
+    // Six per-part Linear layers vs one stacked baddbmm over [6, N, in] x [6, in, out], at the
+    // row counts of the AR step (B), a refinement pass (52 B) and the shapes of the block MLP and
+    // the fuse MLP's first layer.
+    const int64_t C = cfg.embed_dim;
+    const std::pair<int64_t, int64_t> shapes[] = {{C, C}, {C, 4 * C}, {5 * C, (6 * C) / 2}};
+    for (int64_t rows : {batch, 52 * batch}) {
+      for (auto [in, outf] : shapes) {
+        std::vector<torch::Tensor> w, b, x;
+        for (int p = 0; p < kNumParts; ++p) {
+          w.push_back(torch::randn({outf, in}));
+          b.push_back(torch::randn({outf}));
+          x.push_back(torch::randn({rows, in}));
+        }
+        auto wt = torch::stack(w).transpose(1, 2).contiguous();  // [6, in, out]
+        auto bs = torch::stack(b).unsqueeze(1);                  // [6, 1, out]
+        auto xs = torch::stack(x);                               // [6, rows, in]
+        const int reps = rows * in * outf < 4000000 ? 200 : 20;
+        const double sep = best_of(3, [&] {
+          for (int r = 0; r < reps; ++r)
+            for (int p = 0; p < kNumParts; ++p) torch::nn::functional::linear(x[p], w[p], b[p]);
+        }) / reps;
+        const double stk = best_of(3, [&] {
+          for (int r = 0; r < reps; ++r) torch::baddbmm(bs, xs, wt);
+        }) / reps;
+        std::printf("  gemm rows %5ld  %4ld -> %4ld: 6 x linear %8.3f ms, stacked baddbmm %8.3f ms (%.2fx)\n",
+                    (long)rows, (long)in, (long)outf, sep, stk, sep / stk);
+      }
+    }
+    return 0;
+  }
+  auto report = [&](const char* what, double ms, double scale) {
+    const bool est = scale != 1.0;
+    std::printf("  %-34s %10.1f ms/batch %10.1f ms/motion%s\n", what, ms * scale, ms * scale / batch,
+                est ? "  (est)" : "");
+    std::fflush(stdout);
+  };
+
+  // AR phase: S steps with and without the cache (steps < 51 scale to 51).
+  SampleOptions o;
+  o.seed = 1;
+  o.greedy = false;
+  const int64_t S = std::min<int64_t>(steps, cfg.block_size);
+  {
+    o.kv_cache = true;
+    auto cond = model->condition_embeddings(clip);
+    auto gen = at::detail::createCPUGenerator(1);
+    const double ms = best_of(repeat, [&] {
+      auto cache = model->make_cache(batch);
+      torch::Tensor last;
+      for (int64_t k = 0; k < S; ++k) {
+        auto logits = torch::stack(model->step(cache, cond, last), 1).view({batch * kNumParts, kNumClasses});
+        last = sample_tokens(logits, o, gen).view({batch, kNumParts});
+      }
+    });
+    report("AR phase, KV cache", ms, double(cfg.block_size) / S);
+    const double ms2 = best_of(repeat, [&] {
+      auto tokens = torch::zeros({batch, kNumParts, cfg.block_size}, torch::kLong);
+      for (int64_t k = 0; k < S; ++k) {
+        auto out = model->forward_ar(tokens.narrow(2, 0, k), clip);
+        std::vector<torch::Tensor> last;
+        for (auto& l : out) last.push_back(l.select(1, k));
+        auto logits = torch::stack(last, 1).view({batch * kNumParts, kNumClasses});
+        tokens.select(2, k).copy_(sample_tokens(logits, o, gen).view({batch, kNumParts}));
+      }
+    });
+    // Recompute cost grows with k, so the first S steps do not scale linearly; report them as is
+    // when S < 51.
+    if (S == cfg.block_size) {
+      report("AR phase, recompute (official)", ms2, 1.0);
+      std::printf("  KV cache speedup (AR phase)        %10.2fx\n", ms2 / ms);
+    } else {
+      std::printf("  AR recompute, first %ld steps       %10.1f ms/batch (cached: %.1f)  speedup %.2fx\n",
+                  (long)S, ms2, ms, ms2 / ms);
+    }
+  }
+  // Refinement: K passes of the bidirectional forward on 50 ids, scaled to 25.
+  {
+    auto ids = torch::randint(0, kNumCodes, {batch, kNumParts, T}, torch::kLong);
+    ids.slice(2, 0, T, 2).fill_(kMaskId);
+    const int64_t K = std::min<int64_t>(passes, T / 2);
+    ForwardOptions fo;
+    const double ms = best_of(repeat, [&] {
+      for (int64_t n = 0; n < K; ++n) {
+        fo.only_position = 2 * n + 1;
+        auto out = model->forward_bi(ids, clip, {}, fo);
+        ids.select(2, 2 * n).copy_(torch::stack(out, 1).squeeze(2).argmax(-1));
+      }
+    });
+    report("refinement (25 passes)", ms, double(T / 2) / K);
+    if (K == T / 2 && S == cfg.block_size) {
+      const double full = best_of(repeat, [&] { generate(model, clip, o); });
+      report("generate, full", full, 1.0);
+      o.refine = false;
+      const double norefine = best_of(repeat, [&] { generate(model, clip, o); });
+      report("generate, --no-refine", norefine, 1.0);
+      o.refine = true;
+      // Edits on 49-token motions: inpainting (all parts, 25 positions) and an arm edit.
+      std::vector<EditRequest> reqs(batch);
+      for (auto& r : reqs) {
+        r.tokens = torch::randint(0, kNumCodes, {kNumParts, 49}, torch::kLong);
+        r.windows = task_windows(EditTask::kInpaint, 49);
+      }
+      const double inpaint = best_of(repeat, [&] { edit_tokens(model, clip, reqs, o); });
+      report("edit, inpaint middle 50%", inpaint, 1.0);
+      for (auto& r : reqs) {
+        r.windows = {{10, 20}};
+        r.parts = {part_index("R_Arm"), part_index("L_Arm")};
+      }
+      const double arms = best_of(repeat, [&] { edit_tokens(model, clip, reqs, o); });
+      report("edit, arms over 10 tokens", arms, 1.0);
+    }
+  }
+  return 0;
+}

@@ -1,0 +1,74 @@
+// Training the BiPO transformer with the official recipe (train_BiPO_trans_deterministic_prob_bi.py,
+// bipo-model.md §4): pkeep corruption of the inputs, an AR pass and a bidirectional pass per step
+// (the latter with 50-100% extra masking per sample and part), Partial Occlusion in both, the
+// hybrid loss, AdamW (0.5, 0.9) and a multi-step schedule. Every choice is an option, so that the
+// paper's ablation (baseline / +BA / +PO / +BA+PO) is one flag each.
+#pragma once
+
+#include <torch/torch.h>
+
+#include <cstdint>
+#include <vector>
+
+#include "bipo/transformer.h"
+
+namespace bipo {
+
+struct TransformerTrainOptions {
+  bool bidirectional = true;    // BA: the bidirectional pass and its loss
+  bool occlusion = true;        // PO: Partial Occlusion in both passes
+  double occlusion_prob = 0.2;  // the code's value (the paper's text says 0.4)
+  double lambda = 0.5;          // loss = (1 - lambda) AR + lambda Bi (AR alone when BA is off)
+  double bi_mask_min = 0.5;     // extra masking ratio of the bidirectional pass, U(min, max)
+  double bi_mask_max = 1.0;
+  double pkeep = 0.4;           // input tokens kept, the others become MASK; 1 = no corruption
+  double lr = 1e-4;
+  double beta1 = 0.5, beta2 = 0.9;
+  double weight_decay = 1e-6;
+  std::vector<int64_t> milestones = {150000};  // MultiStepLR
+  double gamma = 0.05;
+  uint64_t seed = 123;
+
+  // Throws bipo::Error naming the field and its value.
+  void validate() const;
+};
+
+// One batch. targets [B, 6, block_size] int64: per part the codes, END, then PAD (the dataset
+// layout: token_len codes + END, padded to 51). clip [B, clip_dim].
+struct TransformerBatch {
+  torch::Tensor targets;
+  torch::Tensor clip;
+};
+
+struct TransformerStepStats {
+  double loss = 0, loss_ar = 0, loss_bi = 0;  // summed over parts
+  double lr = 0;
+};
+
+// The official per-part loss: cross-entropy per position with PAD ignored; each sample's mean
+// over all positions rescaled by positions / non-zero-loss positions; mean over the batch.
+// logits [B, T, 513], targets [B, T] -> scalar.
+torch::Tensor part_token_loss(const torch::Tensor& logits, const torch::Tensor& targets);
+
+class TransformerTrainer {
+ public:
+  TransformerTrainer(BipoTransformer model, TransformerTrainOptions opts);
+  TransformerStepStats step(const TransformerBatch& batch);
+  int64_t iteration() const { return iteration_; }
+  double current_lr() const;
+  torch::optim::AdamW& optimizer() { return *optimizer_; }
+
+  // The inputs of both passes for a batch: pkeep corruption (MASK elsewhere) of targets[:, :, :-1].
+  torch::Tensor corrupt(const torch::Tensor& targets);
+  // The bidirectional pass's extra masking: ids [B, 6, t] -> (masked ids, visible [B, 6, t]).
+  std::pair<torch::Tensor, torch::Tensor> bi_mask(const torch::Tensor& ids);
+
+ private:
+  BipoTransformer model_;
+  TransformerTrainOptions opts_;
+  std::unique_ptr<torch::optim::AdamW> optimizer_;
+  torch::Generator gen_;
+  int64_t iteration_ = 0;
+};
+
+}  // namespace bipo
