@@ -1,0 +1,1 @@
+bipo_add_app(motion-text TORCH)

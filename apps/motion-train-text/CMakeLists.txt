@@ -1,0 +1,1 @@
+bipo_add_app(motion-train-text TRAIN)
