@@ -6,15 +6,15 @@
 # Deterministic for the same seed and thread count.
 #
 #   pipelines/train_builtin_text.sh [BUILD_DIR] [OUT]   (defaults: build, models/builtin_text.safetensors)
-# Environment: CLIPS (default 3000), EPOCHS (30), SEED (0), THREADS (2), DATA (a work folder).
+# Environment: CLIPS (default 600), EPOCHS (4), SEED (0), THREADS (1), DATA (a work folder).
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
 build="${1:-$here/build}"
 out="${2:-$here/models/builtin_text.safetensors}"
-clips="${CLIPS:-3000}"
-epochs="${EPOCHS:-30}"
+clips="${CLIPS:-600}"
+epochs="${EPOCHS:-4}"
 seed="${SEED:-0}"
-threads="${THREADS:-2}"
+threads="${THREADS:-1}"
 data="${DATA:-$build/tmp/synthetic_text_data}"
 
 for tool in motion-synth motion-train-text; do

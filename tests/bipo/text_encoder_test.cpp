@@ -146,3 +146,16 @@ TEST_CASE("builtin words and vocabulary", "[builtin_text]") {
   bad.hidden = 0;
   CHECK_THROWS_WITH(bad.validate(), Catch::Contains("hidden must be positive, got 0"));
 }
+
+TEST_CASE("text cache version 1 file still reads", "[text_cache][versioning]") {
+  // Written by an independent writer from the layout in bipo/text_cache.h.
+  const auto c = TextCache::load(bipo_test::source_dir() + "/tests/data/versioning/text_cache_v1.bin");
+  CHECK(c.encoder_hash() == "demo-hash");
+  CHECK(c.dim() == 3);
+  CHECK(c.size() == 2);
+  REQUIRE(c.find("a person walks"));
+  CHECK(c.find("a person walks")[1] == -2.0f);
+  REQUIRE(c.find(u8"caf\u00e9 \u2192"));
+  CHECK(c.find(u8"caf\u00e9 \u2192")[1] == 3.25f);
+  CHECK_FALSE(c.find("a person runs"));
+}
