@@ -25,3 +25,7 @@ bipo_app_test(train_text/needs_data COMMAND sh -c "motion-train-text -o ${TEXT_T
 bipo_app_test(train_text/tiny COMMAND sh -c
   "command -v motion-synth >/dev/null || exit 77 && rm -rf ${TEXT_TMP}/ds && motion-synth --small -q -o ${TEXT_TMP}/ds && motion-train-text -q --data ${TEXT_TMP}/ds -o ${TEXT_TMP}/b.safetensors --epochs 1 --embed 8 --hidden 8 --motion-hidden 8 --batch-size 8 && motion-text --text-encoder builtin:${TEXT_TMP}/b.safetensors 'a person walks forward' 'zzyzx' -o ${TEXT_TMP}/e.npy 2>&1 && head -c 80 ${TEXT_TMP}/e.npy | tr -d '\\000'"
   PASS_REGEX "test retrieval: n [0-9]+ top1 .*unknown word\\(s\\) 'zzyzx'.*'shape': \\(2, 512\\)")
+# The shipped built-in encoder (models/builtin_text.safetensors) from stdin, with the text cache.
+bipo_app_test(text/builtin_default COMMAND sh -c
+  "rm -rf ${TEXT_TMP}/cache && mkdir -p ${TEXT_TMP}/cache && printf 'a person walks forward\\na person jogs to the left\\n' | motion-text --cache ${TEXT_TMP}/cache -o ${TEXT_TMP}/b.npy && ls ${TEXT_TMP}/cache && head -c 80 ${TEXT_TMP}/b.npy | tr -d '\\000'"
+  PASS_REGEX "text_cache_builtin-[0-9a-f]+\\.bin\n.*'shape': \\(2, 512\\)")
