@@ -3,6 +3,9 @@
 #include <catch2/catch.hpp>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "bipo/error.h"
@@ -128,4 +131,60 @@ TEST_CASE("shipped builtin encoder retrieves held-out synthetic motions", "[text
   WARN("synthetic test split: n " << s.n << " top1 " << s.top1 << " top3 " << s.top3 << " chance "
                                   << s.chance_top1);
   CHECK(s.top1 > 5 * s.chance_top1);
+
+  // Action level: does a motion's best caption describe its family (left vs right, walk vs jog,
+  // wave vs raise)? Families come from synthetic.json; an M<id> mirror swaps left and right.
+  std::ifstream jf(root + "/synthetic.json");
+  if (!jf) return;
+  const auto fams = nlohmann::json::parse(jf)["families"];
+  const auto family_of = [&](const std::string& id) -> std::string {
+    const bool mirrored = !id.empty() && id[0] == 'M';
+    const std::string base = mirrored ? id.substr(1) : id;
+    if (!fams.contains(base)) return "";
+    std::string f = fams[base].get<std::string>();
+    if (!mirrored) return f;
+    const auto swap = [&](const std::string& a, const std::string& b) {
+      const auto p = f.find(a);
+      if (p != std::string::npos) f = f.substr(0, p) + b + f.substr(p + a.size());
+      return p != std::string::npos;
+    };
+    if (!swap("counterclockwise", "clockwise") && !swap("clockwise", "counterclockwise") &&
+        !swap("left", "right"))
+      swap("right", "left");
+    return f;
+  };
+  std::vector<std::string> caps, cap_family;
+  std::map<std::string, size_t> seen;
+  for (const auto& p : pairs)
+    if (seen.emplace(p.caption, caps.size()).second) {
+      caps.push_back(p.caption);
+      cap_family.push_back(family_of(p.id));
+    }
+  torch::NoGradGuard ng;
+  std::vector<std::vector<std::string>> words;
+  for (const auto& c : caps) words.push_back(builtin_words(c));
+  auto [ids, lens] = builtin_batch(w.vocab, words, text->config().max_words, nullptr);
+  const auto temb = text->forward(ids, lens);  // [C, 512]
+  int64_t hits = 0, n = 0, lr_hits = 0, lr_n = 0;
+  for (const auto& p : pairs) {
+    const std::string f = family_of(p.id);
+    if (f.empty()) continue;
+    const auto m =
+        motion->forward(p.motion.slice(0, 0, 196).unsqueeze(0),
+                        torch::tensor({std::min<int64_t>(196, p.motion.size(0))}, torch::kLong));
+    const auto best = m.matmul(temb.t()).argmax(-1).item<int64_t>();
+    const bool hit = cap_family[static_cast<size_t>(best)] == f;
+    hits += hit;
+    ++n;
+    if (f.find("left") != std::string::npos || f.find("right") != std::string::npos) {
+      lr_hits += hit;
+      ++lr_n;
+    }
+  }
+  WARN("synthetic test split, family of the best caption: "
+       << hits << " / " << n << " (" << static_cast<double>(hits) / std::max<int64_t>(n, 1)
+       << "); left/right families " << lr_hits << " / " << lr_n);
+  // Chance is about 1/26 families; the shipped weights give 0.93 and 258 / 258 left/right.
+  CHECK(hits > n / 2);
+  CHECK(lr_hits * 4 > lr_n * 3);
 }
