@@ -83,9 +83,7 @@ int eval_main(int argc, char** argv) {
   if (wv.dim() != evaluator->config().dim_word)
     throw bipo::Error(fmt::format("word vectors are {}-d but the evaluator expects {}-d", wv.dim(),
                                   evaluator->config().dim_word));
-  motion::Normalizer norm;
-  norm.mean = motion::read_npy_f32(mean_path);
-  norm.std = motion::read_npy_f32(std_path);
+  const auto norm = motion::Normalizer::load(mean_path, std_path);
   const auto clips = bipo::load_eval_clips(data, opt.set, evaluator->config().dim_pose);
   fmt::print(stderr, "motion-eval: {} items in split '{}' ({} batches of {})\n", clips.size(),
              opt.set.split, clips.size() / opt.set.batch_size, opt.set.batch_size);

@@ -55,9 +55,7 @@ int train_main(int argc, char** argv) {
   opt.validate();
   if (mean_path.empty()) mean_path = (std::filesystem::path(opt.data) / "Mean.npy").string();
   if (std_path.empty()) std_path = (std::filesystem::path(opt.data) / "Std.npy").string();
-  motion::Normalizer norm;
-  norm.mean = motion::read_npy_f32(mean_path);
-  norm.std = motion::read_npy_f32(std_path);
+  const auto norm = motion::Normalizer::load(mean_path, std_path);
   auto res = bipo_train::train_evaluator(opt, norm);
   bipo::save_evaluator(output, res.evaluator, res.word_vectors, res.vocab);
   fmt::print(stderr, "motion-train-eval: wrote '{}' (auto-encoder L1 {:.5f}, matching loss {:.4f})\n",

@@ -60,10 +60,6 @@ double parse_tag(const std::string& s, const std::string& what) {
   }
 }
 
-torch::Tensor to_tensor(const motion::FloatArray& a) {
-  return torch::from_blob(const_cast<float*>(a.ptr()), a.shape, torch::kFloat32).clone();
-}
-
 motion::FloatArray to_array(const torch::Tensor& t) {
   auto c = t.detach().to(torch::kCPU, torch::kFloat32).contiguous();
   motion::FloatArray a(motion::Shape(c.sizes().begin(), c.sizes().end()));
@@ -187,6 +183,7 @@ std::vector<EvalClip> load_eval_clips(const std::string& root, const EvalSetOpti
     std::string tline;
     int64_t k = 0;
     for (; std::getline(tf, tline); ++k) {
+      if (trim(tline).empty()) continue;  // a blank line (the reference would drop the clip)
       const auto fields = split(trim(tline), '#');
       const std::string what = fmt::format("'{}' line {}", text_path, k + 1);
       if (fields.size() < 4)

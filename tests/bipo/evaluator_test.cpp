@@ -82,15 +82,7 @@ TEST_CASE("evaluator modules match the reference embeddings", "[evaluator][golde
 
 TEST_CASE("evaluator reads the official finest.tar layout", "[evaluator][golden]") {
   const auto tar = bipo_test::data_path("fixtures/t2m_evaluator/evaluator_tiny_finest.tar");
-  StateDict from_tar;
-  try {
-    from_tar = read_evaluator_weights(tar);
-  } catch (const Error& e) {
-    // read_torch_checkpoint is owned by the tokenizer work; until it lands this test cannot run.
-    if (std::string(e.what()).find("not implemented yet") != std::string::npos)
-      bipo_test::skip("read_torch_checkpoint is not implemented yet");
-    throw;
-  }
+  const StateDict from_tar = read_evaluator_weights(tar);
   const auto st = read_evaluator_weights(bipo_test::data_path("fixtures/t2m_evaluator/evaluator_tiny.safetensors"));
   REQUIRE(from_tar.size() == st.size());
   for (const auto& [k, v] : st) {
@@ -98,6 +90,13 @@ TEST_CASE("evaluator reads the official finest.tar layout", "[evaluator][golden]
     REQUIRE(from_tar.count(k));
     CHECK(torch::equal(from_tar.at(k), v));
   }
+  // The official layout loads directly and gives the reference embeddings.
+  auto ev = load_evaluator(tar);
+  const auto [text, motion] = ev->co_embeddings(npy("word_embs.npy"), npy("pos_ohot.npy"),
+                                                npy("sent_lens.npy"), npy("motions.npy"),
+                                                npy("m_lens.npy"));
+  CHECK(max_excess(text, npy("text_embedding.npy"), 1e-5, 1e-5) <= 0);
+  CHECK(max_excess(motion, npy("motion_embedding.npy"), 1e-5, 1e-5) <= 0);
 }
 
 TEST_CASE("evaluator save then load round trip", "[evaluator]") {
