@@ -8,10 +8,13 @@
 #include <cstdio>
 
 #include "common/app.h"
+#include "common/args.h"
+#include "common/record_io.h"
 #include "motion/dataset.h"
 #include "motion/error.h"
 #include "motion/io.h"
 #include "motion/npy.h"
+#include "motion/record.h"
 #include "motion/synthetic.h"
 
 namespace {
@@ -29,10 +32,19 @@ int run_clip(const std::string& family, double seconds, uint64_t seed, bool mirr
   synth::ClipSpec spec = synth::sample_clip(synth::parse_family(family), seed, seconds);
   if (mirror) spec = synth::mirror_spec(spec);
   const FloatArray joints = to_float(synth::generate_joints(spec));  // [T, 22, 3]
-  write_npy(out, joints);
+  const std::vector<Caption> caps = synth::make_captions(spec);
+  Record r = Record::joints(fmt::format("{}_{}", synth::family_name(spec.family), seed), joints);
+  r.fps = synth::kFps;
+  for (const auto& c : caps) r.captions.push_back(c.text);
+  r.meta["family"] = synth::family_name(spec.family);
+  r.meta["seed"] = seed;
+  r.meta["generator"] = "motion-synth";
+  auto sink = app::open_output(out);
+  sink->write(r);
+  sink->close();
   if (!text_out.empty()) {
     std::string s;
-    for (const auto& c : synth::make_captions(spec)) s += format_caption_line(c) + "\n";
+    for (const auto& c : caps) s += format_caption_line(c) + "\n";
     write_file_atomic(text_out, s.data(), s.size());
   }
   return 0;
@@ -47,21 +59,22 @@ int main(int argc, char** argv) {
         "clip's joints [T, 22, 3] with --family."};
     std::string out = "-", family, text_out;
     int n_clips = 3000, threads = 2;
-    uint64_t seed = 0;
+    app::CommonOptions common;
     double seconds = 0;
-    bool small = false, mirror = false, list = false, quiet = false;
+    bool small = false, mirror = false, list = false, quiet = false, no_pack = false;
     cli.add_option("-o,--output", out,
-                   "Dataset folder; with --family a .npy file or - (stdout)");
+                   "Dataset folder; with --family a .npy file, a record stream file or - (stdout stream)");
     cli.add_option("--family", family, "Write one clip of this family (see --list-families)");
     cli.add_option("--seconds", seconds, "Clip length in seconds (2..10; default: drawn)")
         ->check(CLI::Range(0.0, 10.0));
     cli.add_option("--text", text_out, "With --family: also write its captions (HumanML3D texts format)");
-    cli.add_option("--seed", seed, "Random seed (same seed, same bytes)");
+    app::add_seed(cli, common);
     cli.add_option("--clips", n_clips, "Number of original clips")->check(CLI::Range(1, 1000000));
     cli.add_flag("--small", small, "A 48-clip dataset for tests (seconds to build)");
     cli.add_flag("--mirror", mirror,
                  "Dataset: add HumanML3D-style M<id> mirrored copies; --family: mirror the clip");
     cli.add_option("--threads", threads, "Worker threads")->check(CLI::Range(1, 256));
+    cli.add_flag("--no-pack", no_pack, "Dataset: skip the HDF5 pack synthetic.h5");
     cli.add_flag("--list-families", list, "Print the family names and exit");
     cli.add_flag("-q,--quiet", quiet, "No progress on stderr");
     try {
@@ -73,6 +86,7 @@ int main(int argc, char** argv) {
       for (auto f : synth::all_families()) fmt::print("{}\n", synth::family_name(f));
       return 0;
     }
+    const uint64_t seed = common.seed;
     if (!family.empty()) return run_clip(family, seconds, seed, mirror, out, text_out);
     if (is_std_stream(out)) throw Error("a dataset needs an output folder: -o DIR");
 
@@ -82,6 +96,7 @@ int main(int argc, char** argv) {
     opt.seed = seed;
     opt.mirror = mirror;
     opt.threads = threads;
+    opt.write_h5 = !no_pack;
     auto progress = [&](int64_t done, int64_t total) {
       if (!quiet && (done % 100 == 0 || done == total))
         fmt::print(stderr, "\rmotion-synth: {}/{} clips", done, total);

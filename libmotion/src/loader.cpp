@@ -13,6 +13,8 @@
 
 #include "motion/dataset.h"
 #include "motion/error.h"
+#include "motion/h5pack.h"
+#include "motion/io.h"
 #include "motion/mirror.h"
 #include "motion/skeleton.h"
 
@@ -85,6 +87,7 @@ struct Loader::Impl {
   const Skeleton* skel = nullptr;
   int dim = 0;
   int64_t t_max = 0;
+  double fps = 20.0;
   std::vector<Clip> clips;
   std::vector<Item> items;
   int64_t n_skipped = 0;
@@ -107,17 +110,30 @@ struct Loader::Impl {
 
   explicit Impl(LoaderOptions o) : opt(std::move(o)), draw(opt.seed) {}
 
-  void load() {
+  // Sets fps, then calls add(id, features, captions) for every clip of the split.
+  template <typename Add>
+  void for_each_clip(const Add& add) {
+    if (file_extension(opt.source) == ".h5") {
+      const DatasetPack pack = read_pack(opt.source);
+      fps = pack.fps;
+      for (int64_t i : pack.split_indices(opt.split)) add(pack.names[i], pack.clip(i), pack.captions[i]);
+      return;
+    }
     Dataset ds(opt.source);
-    const std::vector<std::string> ids = ds.split_ids(opt.split);
-    const double fps = ds.fps();
-    for (const auto& id : ids) {
+    fps = ds.fps();
+    for (const auto& id : ds.split_ids(opt.split)) {
       FloatArray f;
       try {
         f = ds.features(id);
       } catch (const std::exception& e) {
         rethrow_with_context("loader: clip '" + id + "' of '" + opt.source + "'", e);
       }
+      add(id, std::move(f), ds.captions(id));
+    }
+  }
+
+  void load() {
+    for_each_clip([&](const std::string& id, FloatArray f, std::vector<Caption> caps) {
       if (f.ndim() != 2 || f.dim(0) < 1)
         throw Error("loader: clip '" + id + "': expected features [N, D], got " + shape_str(f.shape));
       if (dim == 0) dim = static_cast<int>(f.dim(1));
@@ -125,7 +141,6 @@ struct Loader::Impl {
         throw Error("loader: clip '" + id + "': expected " + std::to_string(dim) +
                     "-dim features (as the first clip), got " + shape_str(f.shape));
       const int64_t n = f.dim(0);
-      std::vector<Caption> caps = ds.captions(id);
       std::vector<Item> clip_items;
       if (opt.mode == LoaderOptions::Mode::kFixed) {
         if (n >= opt.window) {
@@ -163,7 +178,7 @@ struct Loader::Impl {
       }
       if (clip_items.empty()) {
         ++n_skipped;
-        continue;
+        return;
       }
       const int ci = static_cast<int>(clips.size());
       for (auto& it : clip_items) {
@@ -171,7 +186,7 @@ struct Loader::Impl {
         items.push_back(std::move(it));
       }
       clips.push_back({id, std::move(f)});
-    }
+    });
     if (dim > 0) skel = &Skeleton::by_feature_dim(dim);
     if (opt.normalize) {
       if (opt.normalizer.dim() != dim)

@@ -10,7 +10,9 @@
 #include <thread>
 
 #include "motion/error.h"
+#include "motion/dataset.h"
 #include "motion/features.h"
+#include "motion/h5pack.h"
 #include "motion/io.h"
 #include "motion/mirror.h"
 #include "motion/normalize.h"
@@ -182,6 +184,8 @@ SynthReport build_dataset(const SynthOptions& opt,
   std::sort(ids.begin(), ids.end());
   for (const auto& id : ids) stats.add(read_npy_f32(root + "/new_joint_vecs/" + id + ".npy"));
   stats.finish().save(root + "/Mean.npy", root + "/Std.npy");
+
+  if (opt.write_h5) write_pack(Dataset(root), root + "/synthetic.h5", "all");
 
   SynthReport rep;
   rep.n_clips = static_cast<int64_t>(ids.size());

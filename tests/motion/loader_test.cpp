@@ -10,6 +10,7 @@
 
 #include "motion/dataset.h"
 #include "motion/error.h"
+#include "motion/h5pack.h"
 #include "motion/io.h"
 #include "motion/mirror.h"
 #include "motion/npy.h"
@@ -273,4 +274,26 @@ TEST_CASE("loader rejects bad options and sources", "[loader]") {
   o = ok;
   o.normalizer.std.data[5] = 0.0f;
   CHECK_THROWS_WITH(Loader(o), Catch::Contains("std[5] = 0"));
+}
+
+TEST_CASE("loader reads an HDF5 pack like the folder it was packed from", "[loader][h5]") {
+  const ToyDataset toy = make_toy("loader_pack", {64, 80, 100, 120, 150}, true);
+  std::ofstream(toy.root + "/val.txt") << "";
+  std::ofstream(toy.root + "/test.txt") << "";
+  const std::string pack = toy.root + "/pack.h5";
+  write_pack(Dataset(toy.root), pack, "all");
+  for (auto mode : {LoaderOptions::Mode::kFixed, LoaderOptions::Mode::kVariable}) {
+    LoaderOptions a = options(toy), b = options(toy);
+    a.mode = b.mode = mode;
+    a.mirror = b.mirror = true;
+    b.source = pack;
+    Loader la(a), lb(b);
+    CHECK(la.n_items() == lb.n_items());
+    for (int s = 0; s < 8; ++s) {
+      const Batch x = la.next(), y = lb.next();
+      CHECK(x.features.data == y.features.data);
+      CHECK(x.names == y.names);
+      CHECK(x.captions == y.captions);
+    }
+  }
 }

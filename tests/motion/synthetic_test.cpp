@@ -11,6 +11,7 @@
 
 #include "motion/error.h"
 #include "motion/features.h"
+#include "motion/h5pack.h"
 #include "motion/io.h"
 #include "motion/mirror.h"
 #include "motion/npy.h"
@@ -334,7 +335,6 @@ TEST_CASE("synthetic dataset builds the HumanML3D layout deterministically", "[s
   opt.mirror = true;
   opt.seed = 5;
   opt.threads = 2;
-  opt.write_h5 = false;
   opt.out_dir = bipo_test::temp_dir("synthetic_a");
   const SynthReport rep = build_dataset(opt);
   CHECK(rep.n_clips == 60);
@@ -378,6 +378,12 @@ TEST_CASE("synthetic dataset builds the HumanML3D layout deterministically", "[s
   CHECK(mean.shape == Shape{263});
   CHECK(std_.shape == Shape{263});
   CHECK(std::all_of(std_.data.begin(), std_.data.end(), [](float v) { return v > 0 && std::isfinite(v); }));
+
+  // The HDF5 pack holds every clip with its split and captions.
+  const DatasetPack pack = read_pack(opt.out_dir + "/synthetic.h5");
+  CHECK(pack.n_clips() == 60);
+  CHECK(pack.split_indices("train").size() == 48);
+  CHECK(pack.offsets.back() == rep.n_rows);
 
   // Same options on one thread: the same bytes.
   SynthOptions one = opt;

@@ -19,7 +19,7 @@
 namespace motion {
 
 struct LoaderOptions {
-  std::string source;             // dataset folder (HumanML3D layout)
+  std::string source;             // dataset folder (HumanML3D layout) or .h5 pack (motion/h5pack.h)
   std::string split = "train";    // split file name: train, val, test, train_val, all
   int batch_size = 32;
   // Window sampling.

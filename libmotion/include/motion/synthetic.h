@@ -118,7 +118,7 @@ struct SynthOptions {
   int threads = 2;
   double train_fraction = 0.80;
   double val_fraction = 0.05;  // the rest is test
-  bool write_h5 = true;        // the HDF5 pack <out_dir>/synthetic.h5 (when available)
+  bool write_h5 = true;        // the HDF5 pack <out_dir>/synthetic.h5
   void validate() const;
   static SynthOptions small();  // 48 clips: for tests, seconds to build
 };
@@ -130,10 +130,13 @@ struct SynthReport {
 };
 
 // Builds the dataset: new_joints/, new_joint_vecs/, texts/, Mean.npy, Std.npy, train.txt,
-// val.txt, test.txt, train_val.txt, all.txt. Clip i is sample_any_clip(hash(seed, i)) with
-// id %06d; its features are motion::extract_features of the raw joints and new_joints/ holds
-// motion::recover_joints of them, as HumanML3D. Output is byte-identical for the same options
-// whatever the thread count. `progress` (optional) is called with (done, total).
+// val.txt, test.txt, train_val.txt, all.txt, synthetic.json (format tag, version, families) and,
+// with write_h5, the pack synthetic.h5 (motion/h5pack.h). Clip i (id %06d) is
+// sample_clip(family i mod 26, seed mixed with i); its features are motion::extract_features
+// of the raw joints and new_joints/ holds motion::recover_joints of them, as HumanML3D. With
+// `mirror`, M<id> is mirror_joints of the raw joints through the same pipeline, with
+// mirror_caption'ed texts. Output is byte-identical for the same options whatever the thread
+// count. `progress` (optional) is called with (done, total).
 SynthReport build_dataset(const SynthOptions& opt,
                           const std::function<void(int64_t, int64_t)>& progress = {});
 

@@ -1,0 +1,1 @@
+bipo_add_app(motion-humanml3d)
