@@ -33,11 +33,11 @@ std::string output_path(const std::string& out, const std::string& name, size_t 
 
 int main(int argc, char** argv) {
   return app::run("motion-export", [&]() -> int {
-    CLI::App cli{"Exports joints or features as BVH or glTF binary (GLB), with joint rotations solved from the "
-                 "positions (swing from bone directions, twist from the limb planes, continuous elsewhere).\n\n"
-                 "Example:\n  motion-synth --family walk --seed 1 | motion-features | "
-                 "motion-export --fix-feet -o walk.bvh\n  motion-export clip.npy --axis z-up --units cm -o clip.bvh\n"
-                 "  motion-export clip.npy -o clip.glb"};
+    auto cli_ptr = app::make_cli(
+        "motion-export",
+        "Exports joints or features as BVH or glTF binary (GLB), with joint rotations solved from the positions (swing from bone directions, twist from the limb planes, continuous elsewhere).",
+        "motion-synth --family walk --seed 1 | motion-features | motion-export --fix-feet --axis z-up --units cm -o walk.bvh");
+    CLI::App& cli = *cli_ptr;
     std::string input = "-", rest = "tpose", units = "m", axis = "y-up";
     app::CommonOptions common;
     common.output = "";
@@ -54,11 +54,7 @@ int main(int argc, char** argv) {
     cli.add_flag("--fix-feet", fix, "Pin the feet during ground contact first (two-bone IK, blended)");
     app::add_split(cli, common);
     app::add_log_level(cli);
-    try {
-      cli.parse(argc, argv);
-    } catch (const CLI::ParseError& e) {
-      return cli.exit(e);
-    }
+    app::parse(cli, argc, argv);
     const std::string ext = file_extension(common.output);
     if (ext != ".bvh" && ext != ".glb")
       throw Error(fmt::format("'{}': unknown output format '{}' (expected .bvh or .glb)", common.output, ext));

@@ -12,10 +12,11 @@ using namespace motion;
 
 int main(int argc, char** argv) {
   return app::run("motion-fix-feet", [&]() -> int {
-    CLI::App cli{"Pins the feet while they are in ground contact: two-bone IK on each leg, blended in and out. "
-                 "Contacts come from the features' four foot channels, or are recomputed from the joints. Writes "
-                 "joints and reports foot skating (mean horizontal foot speed during contact) before and after.\n\n"
-                 "Example:\n  motion-joints clip.npy | motion-fix-feet | motion-render -o fixed.mp4"};
+    auto cli_ptr = app::make_cli(
+        "motion-fix-feet",
+        "Pins the feet while they are in ground contact: two-bone IK on each leg, blended in and out. Contacts come from the features' four foot channels, or are recomputed from the joints. Writes joints and reports foot skating (mean horizontal foot speed during contact) before and after.",
+        "motion-fix-feet new_joint_vecs/012314.npy --log-level info -o fixed.npy && motion-render fixed.npy -o fixed.mp4");
+    CLI::App& cli = *cli_ptr;
     std::string input = "-";
     app::CommonOptions common;
     FootCleanupOptions opt;
@@ -28,11 +29,7 @@ int main(int argc, char** argv) {
         ->check(app::positive());
     cli.add_flag("--recompute-contacts", recompute, "Recompute contacts from the joints even for feature input");
     app::add_log_level(cli);
-    try {
-      cli.parse(argc, argv);
-    } catch (const CLI::ParseError& e) {
-      return cli.exit(e);
-    }
+    app::parse(cli, argc, argv);
     auto src = app::open_input(input, common.split, RecordKind::kJoints);
     auto sink = app::open_output(common.output);
     app::for_each_record(*src, [&](Record& r) {

@@ -13,11 +13,11 @@ using namespace motion;
 
 int main(int argc, char** argv) {
   return app::run("motion-import", [&]() -> int {
-    CLI::App cli{"Imports a BVH from another skeleton as our 22-joint positions (metres, Y up, 20 fps), or as "
-                 "263-dim features with --features. Joint names are mapped by a preset (auto-detected: ours, mixamo, "
-                 "cmu) or a map file; units and the up axis are detected or given.\n\n"
-                 "Example:\n  motion-import capture.bvh --preset cmu | motion-features | motion-tokenize > tokens.bvs\n"
-                 "  motion-import mixamo.bvh --features -o clip.npy"};
+    auto cli_ptr = app::make_cli(
+        "motion-import",
+        "Imports a BVH of another skeleton as our 22-joint positions (metres, Y up, 20 fps), or as 263-dim features with --features. Joint names are mapped by a preset (auto-detected: ours, mixamo, cmu) or a map file; units and the up axis are detected or given.",
+        "motion-import mixamo_walk.bvh --features -o walk.npy");
+    CLI::App& cli = *cli_ptr;
     std::string input;
     app::CommonOptions common;
     BvhImportOptions opt;
@@ -33,11 +33,7 @@ int main(int argc, char** argv) {
     cli.add_flag("--features", features, "Write 263-dim features instead of joints");
     cli.add_flag("--show-map", show_map, "Print the joint mapping on stderr");
     app::add_log_level(cli);
-    try {
-      cli.parse(argc, argv);
-    } catch (const CLI::ParseError& e) {
-      return cli.exit(e);
-    }
+    app::parse(cli, argc, argv);
     const Skeleton& skel = Skeleton::t2m();
     BvhImportReport rep;
     const DoubleArray j = import_bvh(read_bvh(input), skel, opt, &rep);
