@@ -1,5 +1,6 @@
 // motion-edit: regenerate part of token records with the BiPO transformer (inpaint, outpaint,
 // prefix, suffix, frame windows, body parts). Tokens outside the edit stay bit-identical.
+#include "bipo/error.h"
 #include "bipo/edit.h"
 #include "motion/npy.h"
 #include "bipo/text_encoder.h"

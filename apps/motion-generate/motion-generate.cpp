@@ -5,6 +5,7 @@
 
 #include "motion/npy.h"
 
+#include "bipo/error.h"
 #include "bipo/generate.h"
 #include "bipo/text_encoder.h"
 #include "bipo/token_io.h"

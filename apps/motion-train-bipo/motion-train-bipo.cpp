@@ -3,6 +3,7 @@
 #include <fstream>
 #include <random>
 
+#include "bipo/error.h"
 #include "bipo/text_cache.h"
 #include "bipo/text_encoder.h"
 #include "bipo/token_io.h"

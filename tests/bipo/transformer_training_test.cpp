@@ -27,7 +27,8 @@ TEST_CASE("part token loss ignores PAD and rescales like the official code", "[t
   // Uniform logits: CE = log(513) at every non-PAD position; the rescale gives the mean over
   // those positions, whatever the padding.
   auto logits = torch::zeros({2, 5, kNumClasses});
-  auto targets = torch::tensor({3, 4, kEndId, kPadId, kPadId, 1, 2, 3, 4, kEndId}, torch::kLong).view({2, 5});
+  const std::vector<int64_t> v = {3, 4, kEndId, kPadId, kPadId, 1, 2, 3, 4, kEndId};
+  auto targets = torch::tensor(v, torch::kLong).view({2, 5});
   CHECK(part_token_loss(logits, targets).item<double>() == Approx(std::log(513.0)).epsilon(1e-5));
 }
 
