@@ -23,7 +23,8 @@ if [ "$mode" = ok ]; then
   exit $?
 fi
 
-sh -ec "$script" >"$TMP/.stdout" 2>"$TMP/.stderr" </dev/null
+# An empty stdin (not /dev/null, which a broken container may have turned into a plain file).
+printf '' | sh -ec "$script" >"$TMP/.stdout" 2>"$TMP/.stderr"
 rc=$?
 cat "$TMP/.stderr"
 if [ $rc -eq 0 ]; then echo "FAIL: expected a non-zero exit"; exit 1; fi

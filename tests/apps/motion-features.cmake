@@ -30,7 +30,7 @@ bipo_app_test(features/truncated_stream COMMAND ${CASE} fail
   [=[head -c 300 $VER/record_stream_v1.bipo | motion-features -o $TMP/out.bipo]=])
 bipo_app_test(features/empty_stdin COMMAND ${CASE} fail
   "motion-features: error: <stdin>: empty input, expected a record stream or a .npy image"
-  [=[motion-features - -o $TMP/out.bipo < /dev/null]=])
+  [=[printf '' | motion-features - -o $TMP/out.bipo]=])
 bipo_app_test(features/npy_output_needs_one_record COMMAND ${CASE} fail
   "a .npy output holds exactly one record, got a second one (record 1 '012314')"
   [=[motion-features $DATA/humanml3d-samples -o $TMP/out.npy]=])
