@@ -16,6 +16,12 @@ file(GLOB BIPO_TRAIN_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/train
 if(BIPO_TRAIN_SOURCES)
   add_library(bipo_train STATIC ${BIPO_TRAIN_SOURCES})
   target_include_directories(bipo_train PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/train/include)
-  target_link_libraries(bipo_train PUBLIC bipo)
+  target_link_libraries(bipo_train PUBLIC bipo PRIVATE ${OpenCV_LIBS})
+  target_include_directories(bipo_train PRIVATE ${OpenCV_INCLUDE_DIRS})
   target_precompile_headers(bipo_train REUSE_FROM bipo_pch)
 endif()
+
+# Where make_text_encoder("builtin") finds the shipped weights unless $BIPO_MODELS_DIR is set.
+# (A per-file definition, so that the library's precompiled header stays as it is.)
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/text_encoder.cpp PROPERTIES
+  COMPILE_DEFINITIONS BIPO_MODELS_DIR_DEFAULT="${PROJECT_SOURCE_DIR}/models")

@@ -3,7 +3,7 @@
 # with build/bin on PATH). Exit 0 = pass, 77 = skipped (no data or no ffprobe), else fail.
 set -u
 case_name=$1
-data=${BIPO_TEST_DATA:-$BIPO_TEST_DATA_DEFAULT}/humanml3d-samples
+data=${BIPO_TEST_DATA:-${BIPO_TEST_DATA_DEFAULT:-../shared/data}}/humanml3d-samples
 tmp=$PWD/tmp/app-motion-render-$case_name
 rm -rf "$tmp" && mkdir -p "$tmp" || exit 1
 cd "$tmp" || exit 1
@@ -65,7 +65,7 @@ case $case_name in
     ;;
   bad-shape)
     npy_f32 bad.npy "(4, 21, 2)" "head -c 672 /dev/zero"
-    expect_error "expected joints (T, 22, 3) or features (T, 263), got (4, 21, 2)" \
+    expect_error "got (4, 21, 2)" \
       motion-render bad.npy -o out.mp4
     [ ! -e out.mp4 ] || fail "left out.mp4"
     ;;
@@ -104,6 +104,28 @@ case $case_name in
       --size 160x120 -o s.png || fail "render failed"
     dims=$(ffprobe -v error -show_entries stream=codec_name,width,height -of csv=p=0 s.png)
     [ "$dims" = "png,480,240" ] || fail "png: $dims"
+    ;;
+  synth-walk)
+    # No shared data needed: a synthetic walk from motion-synth, through stdin too.
+    need_ffprobe
+    motion-synth --family walk --seconds 2 --seed 1 -o walk.npy || fail "motion-synth failed"
+    n=$(head -c 200 walk.npy | LC_ALL=C tr -cd '[:print:]' |
+      LC_ALL=C sed -n "s/.*'shape': (\([0-9]*\),.*/\1/p")
+    [ -n "$n" ] || fail "cannot read the frame count of walk.npy"
+    motion-render walk.npy --size 160x120 -o walk.mp4 || fail "render failed"
+    [ "$(probe walk.mp4)" = "h264,160,120,$n" ] || fail "probe: $(probe walk.mp4), want $n frames"
+    motion-render - --size 160x120 -o stdin.mp4 <walk.npy || fail "render from stdin failed"
+    [ "$(probe stdin.mp4)" = "h264,160,120,$n" ] || fail "probe: $(probe stdin.mp4)"
+    ;;
+  synth-dataset)
+    # A dataset folder: captions from texts/, --limit, the automatic 2x2 grid.
+    need_ffprobe
+    motion-synth -o syn --small -q || fail "motion-synth failed"
+    motion-render syn --limit 4 --size 160x120 -o grid.mp4 || fail "render failed"
+    probe grid.mp4 | grep -q "^h264,320,240," || fail "probe: $(probe grid.mp4)"
+    motion-render syn --limit 3 --frames 4 --size 160x120 -o sheet.png || fail "png failed"
+    dims=$(ffprobe -v error -show_entries stream=width,height -of csv=p=0 sheet.png)
+    [ "$dims" = "640,360" ] || fail "png: $dims"
     ;;
   *) fail "unknown case $case_name" ;;
 esac

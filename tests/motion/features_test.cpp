@@ -6,8 +6,11 @@
 #include <random>
 
 #include "motion/error.h"
+#include "motion/mirror.h"
 #include "motion/skeleton.h"
+#include "motion/npy.h"
 #include "sample_clips.h"
+#include "test_data.h"
 
 using namespace motion;
 using sample_clips::max_abs_diff;
@@ -207,7 +210,21 @@ TEST_CASE("extract_features rejects bad input with the expected and actual shape
                     Catch::Contains("expected features [N, 263]") && Catch::Contains("(4, 251)"));
   FeatureOptions bad;
   bad.skeleton = nullptr;
-  CHECK_THROWS_AS(bad.validate(), Error);
+  CHECK_THROWS_WITH(bad.validate(), Catch::Contains("skeleton"));
+  bad = FeatureOptions{};
+  bad.feet_threshold = std::nan("");
+  CHECK_THROWS_WITH(bad.validate(), Catch::Contains("feet_threshold"));
+  CHECK_NOTHROW(FeatureOptions{}.validate());
+}
+
+TEST_CASE("two frames give one feature row", "[features]") {
+  const DoubleArray P = synthetic_motion(Skeleton::t2m(), 2, 9);
+  const DoubleArray F = extract_features(P);
+  REQUIRE(F.shape == Shape{1, 263});
+  const DoubleArray J = recover_joints(F);
+  CHECK(J.shape == Shape{1, 22, 3});
+  const DoubleArray P2 = sample_clips::with_rebuilt_last_frame(F, J, 22);
+  CHECK(max_abs_diff(extract_features(P2), F) <= 1e-9);
 }
 
 TEST_CASE("a bone exactly against its rest direction gives finite features", "[features]") {
@@ -232,4 +249,64 @@ TEST_CASE("a bone exactly against its rest direction gives finite features", "[f
   CHECK(max_abs_diff(recover_joints_from_rot(F), recover_joints(F)) <= 1e-9);
   DoubleArray q = inverse_kinematics(skel, P);
   CHECK(max_abs_diff(forward_kinematics(skel, q, root), P) <= 1e-12);
+}
+
+TEST_CASE("KIT encoding is mirror-equivariant with its symmetric skeleton", "[features][kit][mirror]") {
+  const Skeleton& skel = Skeleton::kit();
+  const DoubleArray P = synthetic_motion(skel, 60, 3);
+  FeatureOptions opt;
+  opt.skeleton = &skel;
+  const DoubleArray a = extract_features(mirror_joints(P, skel), opt);
+  const DoubleArray b = mirror_features(extract_features(P, opt), skel);
+  CHECK(max_abs_diff(a, b) <= 1e-9);
+}
+
+TEST_CASE("extract_features options: no retarget and the foot threshold", "[features][golden]") {
+  for (const auto& c : sample_clips::load_all()) {
+    INFO("clip " << c.id);
+    const DoubleArray J = to_double(c.joints);
+    const DoubleArray with = extract_features(J);
+    FeatureOptions opt;
+    opt.uniform_skeleton = false;  // new_joints already have the target bone lengths
+    const DoubleArray without = extract_features(J, opt);
+    CHECK(max_diff(with, without, 0, with.dim(0), 0, 259) <= 1e-5);
+    opt.feet_threshold = 0.0;  // strict less-than: nothing is below zero
+    const DoubleArray none = extract_features(J, opt);
+    opt.feet_threshold = 1e9;
+    const DoubleArray all = extract_features(J, opt);
+    for (int64_t t = 0; t < none.dim(0); ++t)
+      for (int k = 259; k < 263; ++k) {
+        CHECK(none.data[t * 263 + k] == 0.0);
+        CHECK(all.data[t * 263 + k] == 1.0);
+      }
+  }
+}
+
+TEST_CASE("extract_features matches reference process_file on off-target synthetic motions",
+          "[features][golden][kit]") {
+  // tests/data/reference_process_file: outputs of HumanML3D's own uniform_skeleton +
+  // process_file on FK motions whose bone lengths are off the target by up to 20 %.
+  const std::string dir = bipo_test::source_dir() + "/tests/data/reference_process_file/";
+  for (const Skeleton* skel : {&Skeleton::t2m(), &Skeleton::kit()}) {
+    INFO("skeleton " << skel->name);
+    const FloatArray joints = read_npy_f32(dir + skel->name + "_joints.npy");
+    const FloatArray want = read_npy_f32(dir + skel->name + "_features.npy");
+    FeatureOptions opt;
+    opt.skeleton = skel;
+    const FloatArray got = extract_features(joints, opt);
+    REQUIRE(got.shape == want.shape);
+    // Positions scale with the body: metres for t2m, millimetres for KIT.
+    const double unit = skel->bone_lengths[skel->leg_idx1] + skel->bone_lengths[skel->leg_idx2];
+    for (const auto& g : groups(skel->n_joints)) {
+      const std::string n = g.name;
+      const double err = max_diff(got, want, 0, got.dim(0), g.begin, g.end);
+      INFO("group " << n << " max error " << err);
+      if (n == "foot")
+        CHECK(err == 0.0);
+      else if (n == "rot_vel" || n == "rot6d")
+        CHECK(err <= 1e-4);
+      else
+        CHECK(err <= 1e-5 * unit);
+    }
+  }
 }
