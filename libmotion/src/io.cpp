@@ -43,17 +43,29 @@ std::vector<uint8_t> read_file(const std::string& path) {
 
 AtomicFile::AtomicFile(const std::string& path, bool binary) : path_(path) {
   if (is_std_stream(path)) return;
-  std::random_device rd;
-  tmp_path_ = fmt::format("{}.tmp.{}.{:x}", path, static_cast<long>(getpid()), rd());
   auto mode = std::ios::out | std::ios::trunc;
   if (binary) mode |= std::ios::binary;
+  std::error_code ec;
+  const auto st = std::filesystem::status(path, ec);
+  if (!ec && std::filesystem::exists(st) && !std::filesystem::is_regular_file(st)) {
+    // A device or FIFO (/dev/null, a named pipe): write to it directly. Renaming a temporary
+    // file over it would replace the device with a regular file.
+    if (std::filesystem::is_directory(st))
+      throw Error(fmt::format("'{}': is a directory, expected an output file", path));
+    file_ = std::make_unique<std::ofstream>(path, mode);
+    if (!*file_) throw Error(fmt::format("'{}': cannot open for writing: {}", path, std::strerror(errno)));
+    direct_ = true;
+    return;
+  }
+  std::random_device rd;
+  tmp_path_ = fmt::format("{}.tmp.{}.{:x}", path, static_cast<long>(getpid()), rd());
   file_ = std::make_unique<std::ofstream>(tmp_path_, mode);
   if (!*file_)
     throw Error(fmt::format("'{}': cannot create output file: {}", path, std::strerror(errno)));
 }
 
 AtomicFile::~AtomicFile() {
-  if (!committed_ && file_) {
+  if (!committed_ && file_ && !direct_) {
     file_->close();
     std::remove(tmp_path_.c_str());
   }
@@ -73,6 +85,10 @@ void AtomicFile::commit() {
   const bool ok = static_cast<bool>(*file_);
   file_->close();
   if (!ok) throw Error(fmt::format("'{}': write failed (disk full?)", path_));
+  if (direct_) {
+    committed_ = true;
+    return;
+  }
   if (std::rename(tmp_path_.c_str(), path_.c_str()) != 0)
     throw Error(fmt::format("'{}': cannot rename temporary file: {}", path_, std::strerror(errno)));
   committed_ = true;

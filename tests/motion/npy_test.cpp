@@ -96,3 +96,9 @@ TEST_CASE("npy reads the shared HumanML3D sample statistics", "[npy][golden]") {
   CHECK(mean.dtype == DType::kF32);
   CHECK(mean.shape == Shape{263});
 }
+
+TEST_CASE("write_npy to a device writes in place and keeps the device", "[npy][io]") {
+  if (!std::filesystem::is_character_file("/dev/null")) bipo_test::skip("/dev/null is not a character device here");
+  write_npy("/dev/null", FloatArray({1}, {1.f}));
+  CHECK(std::filesystem::is_character_file("/dev/null"));
+}

@@ -17,7 +17,8 @@ std::vector<uint8_t> read_file(const std::string& path);
 
 // Writes `path` through a temporary file in the same folder that is renamed over `path` on
 // commit(). If the object is destroyed without commit() (an exception, an early return), the
-// temporary file is removed and `path` is left as it was. "-" writes straight to stdout.
+// temporary file is removed and `path` is left as it was. "-" writes straight to stdout, and an
+// existing device or FIFO (/dev/null, a named pipe) is written in place.
 class AtomicFile {
  public:
   explicit AtomicFile(const std::string& path, bool binary = true);
@@ -35,6 +36,7 @@ class AtomicFile {
   std::string tmp_path_;
   std::unique_ptr<std::ofstream> file_;
   bool committed_ = false;
+  bool direct_ = false;  // a device or FIFO: written in place, never renamed over
 };
 
 // Convenience: atomically writes `bytes` to `path` ("-" = stdout).
