@@ -201,14 +201,15 @@ void VQTrainer::load_state(const std::string& path) {
   try {
     torch::serialize::InputArchive ar;
     ar.load_from(path);
-    torch::Tensor t;
-    ar.read("format", t);
-    if (t.item<int64_t>() != 1)
-      throw Error(fmt::format("Unsupported VQ training state version {}.", t.item<int64_t>()));
-    ar.read("iteration", t);
-    it_ = t.item<int64_t>();
-    ar.read("generator", t);
-    gen_.set_state(t);
+    // Every read gets a fresh tensor: reading into a defined one resizes it in place.
+    torch::Tensor fmt_t, it_t, gen_t;
+    ar.read("format", fmt_t);
+    if (fmt_t.item<int64_t>() != 1)
+      throw Error(fmt::format("Unsupported VQ training state version {}.", fmt_t.item<int64_t>()));
+    ar.read("iteration", it_t);
+    it_ = it_t.item<int64_t>();
+    ar.read("generator", gen_t);
+    gen_.set_state(gen_t);
     auto& q = tok_.net()->vqvae->quant;
     for (size_t p = 0; p < q.size(); ++p) {
       std::vector<std::pair<std::string, torch::Tensor>> s;

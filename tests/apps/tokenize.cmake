@@ -13,10 +13,10 @@ bipo_app_test(tokenize_bad_device COMMAND motion-tokenize x.npy -m ${TOK_MODEL} 
 bipo_app_test(tokenize_bad_model COMMAND motion-tokenize x.npy -m ${PROJECT_SOURCE_DIR}/CMakeLists.txt
   PASS_REGEX "loading tokenizer '.*CMakeLists.txt'")
 bipo_app_test(tokenize_detokenize_pipe COMMAND sh -c
-  "${TOK_NEED}; motion-tokenize ${TOK_CLIP} -m ${TOK_MODEL} | motion-detokenize -m ${TOK_MODEL} -o tok_pipe.npy && head -c 80 tok_pipe.npy"
+  "${TOK_NEED} && motion-tokenize ${TOK_CLIP} -m ${TOK_MODEL} | motion-detokenize -m ${TOK_MODEL} -o tok_pipe.npy && head -c 80 tok_pipe.npy"
   PASS_REGEX "'shape': \\(168, 263\\)")
 bipo_app_test(detokenize_refuses_features COMMAND sh -c
-  "${TOK_NEED}; motion-detokenize ${TOK_CLIP} -m ${TOK_MODEL}"
+  "${TOK_NEED} && motion-detokenize ${TOK_CLIP} -m ${TOK_MODEL}"
   PASS_REGEX "motion-detokenize: error: .*expected a tokens record, got features")
 
 # Import the official parity checkpoint (a second tokenizer), then check that tokens from one
@@ -24,16 +24,16 @@ bipo_app_test(detokenize_refuses_features COMMAND sh -c
 set(TOK_PARITY "$BIPO_TEST_DATA_DEFAULT/parity")
 set(TOK_SAMPLES "$BIPO_TEST_DATA_DEFAULT/humanml3d-samples")
 bipo_app_test(import_vq_parity COMMAND sh -c
-  "test -f ${TOK_PARITY}/vq.pth || exit 77; motion-import-vq ${TOK_PARITY}/vq.pth --config ${TOK_PARITY}/config.json --mean ${TOK_SAMPLES}/Mean.npy --std ${TOK_SAMPLES}/Std.npy -o imported_parity.tok"
+  "test -f ${TOK_PARITY}/vq.pth || exit 77 && motion-import-vq ${TOK_PARITY}/vq.pth --config ${TOK_PARITY}/config.json --mean ${TOK_SAMPLES}/Mean.npy --std ${TOK_SAMPLES}/Std.npy -o imported_parity.tok"
   PASS_REGEX "imported_parity.tok: tokenizer [0-9a-f]+")
 bipo_app_test(import_vq_bad_config COMMAND sh -c
-  "test -f ${TOK_PARITY}/vq.pth || exit 77; motion-import-vq ${TOK_PARITY}/vq.pth --mean ${TOK_SAMPLES}/Mean.npy --std ${TOK_SAMPLES}/Std.npy -o x.tok"
+  "test -f ${TOK_PARITY}/vq.pth || exit 77 && motion-import-vq ${TOK_PARITY}/vq.pth --mean ${TOK_SAMPLES}/Mean.npy --std ${TOK_SAMPLES}/Std.npy -o x.tok"
   PASS_REGEX "state_dict does not match the model.*wrong shapes")
 bipo_app_test(detokenize_refuses_other_tokenizer COMMAND sh -c
-  "${TOK_NEED}; motion-import-vq ${TOK_PARITY}/vq.pth --config ${TOK_PARITY}/config.json --mean ${TOK_SAMPLES}/Mean.npy --std ${TOK_SAMPLES}/Std.npy -o other.tok 2>/dev/null && motion-tokenize ${TOK_CLIP} -m ${TOK_MODEL} | motion-detokenize -m other.tok"
+  "${TOK_NEED} && motion-import-vq ${TOK_PARITY}/vq.pth --config ${TOK_PARITY}/config.json --mean ${TOK_SAMPLES}/Mean.npy --std ${TOK_SAMPLES}/Std.npy -o other.tok 2>/dev/null && motion-tokenize ${TOK_CLIP} -m ${TOK_MODEL} | motion-detokenize -m other.tok"
   PASS_REGEX "record 0 .*the tokens were made by tokenizer 600b3856180385bb, this model is")
 
 # The end-to-end pipe of the issue: tokenize | detokenize | render (PNG filmstrip: fast).
 bipo_app_test(tokenize_detokenize_render COMMAND sh -c
-  "${TOK_NEED}; motion-tokenize ${TOK_CLIP} -m ${TOK_MODEL} | motion-detokenize -m ${TOK_MODEL} | motion-render - -o tok_render.png && test -s tok_render.png && echo RENDERED"
+  "${TOK_NEED} && motion-tokenize ${TOK_CLIP} -m ${TOK_MODEL} | motion-detokenize -m ${TOK_MODEL} | motion-render - -o tok_render.png && test -s tok_render.png && echo RENDERED"
   PASS_REGEX "RENDERED")

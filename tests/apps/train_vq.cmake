@@ -7,6 +7,6 @@ if(TARGET motion-train-vq)
   bipo_app_test(train_vq_missing_data COMMAND motion-train-vq nonexistent_dataset -o tv_missing
     PASS_REGEX "motion-train-vq: error: .*nonexistent_dataset")
   bipo_app_test(train_vq_tiny_run COMMAND sh -c
-    "test -d ${TV_DATA} || exit 77; rm -rf tv_run; motion-train-vq ${TV_DATA} -o tv_run --root-width 8 --width 8 --codes 16 --depth 1 --batch 2 --window 32 --warmup 2 --iters 4 --eval-every 2 --val-split test && motion-train-vq ${TV_DATA} -o tv_run --resume && test -f tv_run/loss.png && test -f tv_run/best.tok && cat tv_run/log.csv"
+    "test -d ${TV_DATA} || exit 77 && rm -rf tv_run && motion-train-vq ${TV_DATA} -o tv_run --root-width 8 --width 8 --codes 16 --depth 1 --batch 2 --window 32 --warmup 2 --iters 4 --eval-every 2 --val-split test && motion-train-vq ${TV_DATA} -o tv_run --resume && test -f tv_run/loss.png && test -f tv_run/best.tok && cat tv_run/log.csv"
     PASS_REGEX "iteration,lr,loss.*\n1,.*\n5,")
 endif()
