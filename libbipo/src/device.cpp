@@ -8,6 +8,7 @@ namespace bipo {
 
 torch::Device parse_device(const std::string& name) {
   if (name == "cpu") return torch::kCPU;
+  if (name == "auto") return torch::cuda::is_available() ? torch::Device(torch::kCUDA) : torch::Device(torch::kCPU);
   if (name == "cuda" || name.rfind("cuda:", 0) == 0) {
     if (!torch::cuda::is_available())
       throw Error(fmt::format("--device {}: CUDA is not available (this LibTorch build has no CUDA "
@@ -27,7 +28,7 @@ torch::Device parse_device(const std::string& name) {
       throw Error(fmt::format("--device {}: only {} CUDA device(s)", name, torch::cuda::device_count()));
     return torch::Device(torch::kCUDA, static_cast<c10::DeviceIndex>(index));
   }
-  throw Error(fmt::format("--device '{}': expected cpu, cuda or cuda:<index>", name));
+  throw Error(fmt::format("bad device '{}' (expected cpu, cuda, cuda:N or auto)", name));
 }
 
 int set_torch_threads(int n) {

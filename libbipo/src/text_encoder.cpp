@@ -107,16 +107,6 @@ class ClipStateEncoder : public ClipEncoderBase {
 
 }  // namespace
 
-torch::Device parse_device(const std::string& device) {
-  if (device == "auto")
-    return torch::cuda::is_available() ? torch::Device(torch::kCUDA) : torch::Device(torch::kCPU);
-  try {
-    return torch::Device(device);
-  } catch (const std::exception&) {
-    throw Error("bad device '" + device + "' (expected cpu, cuda, cuda:N or auto)");
-  }
-}
-
 std::string file_hash(const std::string& path) {
   std::FILE* f = std::fopen(path.c_str(), "rb");
   if (!f) throw Error("cannot open '" + path + "' to hash it");

@@ -9,7 +9,7 @@ bipo_app_test(tokenize_missing_input COMMAND motion-tokenize nonexistent.npy -m 
   PASS_REGEX "motion-tokenize: error: .*nonexistent.npy")
 bipo_app_test(tokenize_needs_model COMMAND motion-tokenize x.npy PASS_REGEX "--model is required")
 bipo_app_test(tokenize_bad_device COMMAND motion-tokenize x.npy -m ${TOK_MODEL} --device tpu
-  PASS_REGEX "--device 'tpu': expected cpu, cuda or cuda:<index>")
+  PASS_REGEX "bad device 'tpu' \\(expected cpu, cuda, cuda:N or auto\\)")
 bipo_app_test(tokenize_bad_model COMMAND motion-tokenize x.npy -m ${PROJECT_SOURCE_DIR}/CMakeLists.txt
   PASS_REGEX "loading tokenizer '.*CMakeLists.txt'")
 bipo_app_test(tokenize_detokenize_pipe COMMAND sh -c

@@ -5,6 +5,8 @@
 
 #include <torch/torch.h>
 
+#include "bipo/device.h"
+
 #include <memory>
 #include <string>
 #include <vector>
@@ -30,9 +32,7 @@ std::unique_ptr<TextEncoder> make_text_encoder(const std::string& spec,
                                                const std::string& clip_vocab = "",
                                                const std::string& device = "cpu");
 
-// "auto" -> CUDA when available, else CPU; anything else as torch::Device parses it (bipo::Error
-// quoting a bad string).
-torch::Device parse_device(const std::string& device);
+// Devices are parsed by bipo::parse_device (bipo/device.h), "auto" included.
 // 64-bit FNV-1a of a file's bytes, as 16 hex digits (bipo::Error naming an unreadable file).
 std::string file_hash(const std::string& path);
 // The default built-in weights: $BIPO_MODELS_DIR/builtin_text.safetensors if that variable is set,
