@@ -10,7 +10,6 @@ cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
 cmake --build build -j"$(nproc)" --target motion-synth motion-features motion-render
 mkdir -p "$(dirname "$out")"
 export PATH="$PWD/build/bin:$PATH"
-motion-synth --family walk --seconds 4 --seed 1 --text "${out%.*}.txt" -o - \
-  | motion-features \
-  | motion-render --title "$(head -n1 "${out%.*}.txt" | cut -d'#' -f1)" -o "$out"
+# The synthetic clip's record carries its captions; motion-render draws the first one.
+motion-synth --family walk --seconds 4 --seed 1 -o - | motion-features | motion-render -o "$out"
 echo "demo: wrote $out"
