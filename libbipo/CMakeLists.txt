@@ -23,5 +23,5 @@ endif()
 
 # Where make_text_encoder("builtin") finds the shipped weights unless $BIPO_MODELS_DIR is set.
 # (A per-file definition, so that the library's precompiled header stays as it is.)
-set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/text_encoder.cpp PROPERTIES
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/text_encoder.cpp ${CMAKE_CURRENT_SOURCE_DIR}/src/model.cpp PROPERTIES
   COMPILE_DEFINITIONS BIPO_MODELS_DIR_DEFAULT="${PROJECT_SOURCE_DIR}/models")
