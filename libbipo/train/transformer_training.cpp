@@ -3,6 +3,8 @@
 #include <fmt/format.h>
 
 #include <cmath>
+#include <cstdio>
+#include <cstring>
 
 #include "bipo/error.h"
 
@@ -113,6 +115,85 @@ TransformerStepStats TransformerTrainer::step(const TransformerBatch& batch) {
   s.loss_bi = loss_bi.item<double>();
   s.lr = current_lr();
   return s;
+}
+
+TransformerStepStats TransformerTrainer::evaluate(const TransformerBatch& batch, uint64_t seed) {
+  const auto& cfg = model_->config();
+  if (batch.targets.dim() != 3 || batch.targets.size(1) != kNumParts || batch.targets.size(2) != cfg.block_size)
+    throw Error(fmt::format("validation: targets must be [B, 6, {}], got {}", cfg.block_size, shape_of(batch.targets)));
+  torch::NoGradGuard no_grad;
+  const bool was_training = model_->is_training();
+  model_->eval();
+  ForwardOptions fo;  // no occlusion
+  const auto input = batch.targets.narrow(2, 0, batch.targets.size(2) - 1);
+  const auto ar = model_->forward_ar(input, batch.clip, fo);
+  std::vector<torch::Tensor> bi;
+  if (opts_.bidirectional) {
+    auto saved = gen_.get_state();
+    gen_.set_current_seed(seed);
+    auto [masked, visible] = bi_mask(input);
+    gen_.set_state(saved);
+    bi = model_->forward_bi(masked, batch.clip, visible, fo);
+  }
+  double l_ar = 0, l_bi = 0;
+  for (int p = 0; p < kNumParts; ++p) {
+    const auto tgt = batch.targets.select(1, p);
+    l_ar += part_token_loss(ar[p], tgt).item<double>();
+    if (opts_.bidirectional) l_bi += part_token_loss(bi[p].narrow(1, 1, tgt.size(1)), tgt).item<double>();
+  }
+  if (was_training) model_->train();
+  TransformerStepStats s;
+  s.loss_ar = l_ar;
+  s.loss_bi = l_bi;
+  s.loss = opts_.bidirectional ? (1.0 - opts_.lambda) * l_ar + opts_.lambda * l_bi : l_ar;
+  s.lr = current_lr();
+  return s;
+}
+
+void TransformerTrainer::save_state(const std::string& path, const std::string& extra) const {
+  torch::serialize::OutputArchive ar;
+  ar.write("format", torch::tensor(1, torch::kInt64));
+  ar.write("iteration", torch::tensor(iteration_, torch::kInt64));
+  ar.write("generator", gen_.get_state());
+  ar.write("default_generator", at::detail::getDefaultCPUGenerator().get_state());
+  auto bytes = torch::empty({static_cast<int64_t>(extra.size())}, torch::kUInt8);
+  if (!extra.empty()) std::memcpy(bytes.data_ptr(), extra.data(), extra.size());
+  ar.write("extra", bytes);
+  torch::serialize::OutputArchive opt_ar;
+  optimizer_->save(opt_ar);
+  ar.write("optimizer", opt_ar);
+  const std::string tmp = path + ".tmp";
+  ar.save_to(tmp);
+  if (std::rename(tmp.c_str(), path.c_str()) != 0)
+    throw Error(fmt::format("'{}': cannot rename the training state into place", path));
+}
+
+std::string TransformerTrainer::load_state(const std::string& path) {
+  try {
+    torch::serialize::InputArchive ar;
+    ar.load_from(path);
+    torch::Tensor fmt_t, it_t, gen_t, dgen_t, extra_t;  // fresh tensors: reads resize in place
+    ar.read("format", fmt_t);
+    if (fmt_t.item<int64_t>() != 1)
+      throw Error(fmt::format("Unsupported transformer training state version {}.", fmt_t.item<int64_t>()));
+    ar.read("iteration", it_t);
+    ar.read("generator", gen_t);
+    ar.read("default_generator", dgen_t);
+    ar.read("extra", extra_t);
+    torch::serialize::InputArchive opt_ar;
+    ar.read("optimizer", opt_ar);
+    optimizer_->load(opt_ar);
+    iteration_ = it_t.item<int64_t>();
+    gen_.set_state(gen_t);
+    at::Generator default_gen = at::detail::getDefaultCPUGenerator();
+    default_gen.set_state(dgen_t);
+    extra_t = extra_t.contiguous();
+    return std::string(static_cast<const char*>(extra_t.data_ptr()), static_cast<size_t>(extra_t.numel()));
+  } catch (const Error& e) {
+    throw Error(fmt::format("'{}': {}", path, e.what()));
+  } catch (const c10::Error& e) {
+    throw Error(fmt::format("'{}': not a transformer training state ({})", path, e.what_without_backtrace()));
+  }
 }
 
 }  // namespace bipo

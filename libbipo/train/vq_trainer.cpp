@@ -230,7 +230,8 @@ void VQTrainer::load_state(const std::string& path) {
   }
 }
 
-void write_loss_plot(const std::string& path, const std::vector<std::array<double, 4>>& rows) {
+void write_loss_plot(const std::string& path, const std::vector<std::array<double, 4>>& rows,
+                     const std::array<std::string, 3>& labels) {
   const int W = 900, H = 500, L = 70, R = 70, T = 30, B = 50;
   cv::Mat img(H, W, CV_8UC3, cv::Scalar(255, 255, 255));
   if (rows.empty()) {
@@ -267,9 +268,9 @@ void write_loss_plot(const std::string& path, const std::vector<std::array<doubl
   auto text = [&](const std::string& s, cv::Point at, cv::Scalar c) {
     cv::putText(img, s, at, cv::FONT_HERSHEY_SIMPLEX, 0.45, c, 1, cv::LINE_AA);
   };
-  text("loss", {L + 10, T + 18}, colors[0]);
-  text("recon", {L + 60, T + 18}, colors[1]);
-  text("val MPJPE (mm, right axis)", {L + 125, T + 18}, cv::Scalar(30, 30, 200));
+  text(labels[0], {L + 10, T + 18}, colors[0]);
+  text(labels[1], {L + 60, T + 18}, colors[1]);
+  text(labels[2], {L + 125, T + 18}, cv::Scalar(30, 30, 200));
   text(fmt::format("{:.3g}", std::pow(10, hi)), {5, T + 5}, cv::Scalar(0, 0, 0));
   text(fmt::format("{:.3g}", std::pow(10, lo)), {5, H - B}, cv::Scalar(0, 0, 0));
   if (vhi > vlo && vlo < 1e29) {

@@ -8,6 +8,7 @@
 #include <torch/torch.h>
 
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "bipo/transformer.h"
@@ -57,6 +58,17 @@ class TransformerTrainer {
   int64_t iteration() const { return iteration_; }
   double current_lr() const;
   torch::optim::AdamW& optimizer() { return *optimizer_; }
+
+  // Validation losses without updates: eval mode (no dropout, no occlusion), clean AR inputs
+  // (no pkeep corruption) and, with BA, the bidirectional pass under a masking drawn from a
+  // generator seeded with `seed` (the same masks at every validation). loss = the training mix.
+  TransformerStepStats evaluate(const TransformerBatch& batch, uint64_t seed = 0);
+
+  // Exact resume: iteration, this trainer's generator, torch's default CPU generator (dropout)
+  // and the optimizer state; `extra` bytes (the caller's sampler state) travel with them.
+  // Written atomically; load_state throws bipo::Error naming the file on a bad or foreign state.
+  void save_state(const std::string& path, const std::string& extra = "") const;
+  std::string load_state(const std::string& path);
 
   // The inputs of both passes for a batch: pkeep corruption (MASK elsewhere) of targets[:, :, :-1].
   torch::Tensor corrupt(const torch::Tensor& targets);

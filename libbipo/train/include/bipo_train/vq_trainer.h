@@ -86,6 +86,8 @@ class VQTrainer {
 
 // A loss-curve plot (training loss and reconstruction, log scale, validation MPJPE on the
 // right) written as PNG. Rows of `csv_rows`: iteration, loss, recon, val_mpjpe (NaN = none).
-void write_loss_plot(const std::string& path, const std::vector<std::array<double, 4>>& rows);
+// `labels` names the three curves (the fourth column uses the right axis).
+void write_loss_plot(const std::string& path, const std::vector<std::array<double, 4>>& rows,
+                     const std::array<std::string, 3>& labels = {"loss", "recon", "val MPJPE (mm, right axis)"});
 
 }  // namespace bipo_train
