@@ -8,8 +8,6 @@ in=${1:?usage: bvh_edit_bvh.sh IN.bvh OUT.bvh EDIT-OPTIONS...}
 out=${2:?usage: bvh_edit_bvh.sh IN.bvh OUT.bvh EDIT-OPTIONS...}
 shift 2
 motion-import "$in" --features \
-  | motion-tokenize \
   | motion-edit "$@" \
-  | motion-detokenize \
   | motion-export --fix-feet -o "$out"
 echo "bvh_edit_bvh: wrote $out" >&2

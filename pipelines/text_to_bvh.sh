@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # text -> motion -> BVH: generate a motion from a caption, pin its feet, export it for a DCC tool.
 # Usage: pipelines/text_to_bvh.sh "a person walks forward and waves with the left hand" OUT.bvh [SEED]
-# Needs motion-generate (the BiPO model) and motion-export in PATH (build/bin).
+# Needs motion-generate and motion-export in PATH (build/bin) and the shipped model
+# (models/bipo.safetensors + tokenizer.tok + builtin_text.safetensors, or $BIPO_MODELS_DIR).
 set -euo pipefail
 text=${1:?usage: text_to_bvh.sh TEXT OUT.bvh [SEED]}
 out=${2:?usage: text_to_bvh.sh TEXT OUT.bvh [SEED]}

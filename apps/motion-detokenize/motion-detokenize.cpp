@@ -3,11 +3,13 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include <filesystem>
 #include <thread>
 
 #include "common/app.h"
 #include "bipo/device.h"
 #include "bipo/error.h"
+#include "bipo/model.h"
 #include "bipo/tokenizer.h"
 #include "motion/record.h"
 
@@ -18,7 +20,7 @@ int main(int argc, char** argv) {
     int threads = 0, batch = 64;
     cli.add_option("input", input, "token record stream (- = stdin)");
     cli.add_option("-o,--output", output, "feature stream file, or .npy for one record (- = stdout)");
-    cli.add_option("-m,--model", model, "the tokenizer that made the tokens")->required();
+    cli.add_option("-m,--model", model, "the tokenizer that made the tokens (default: " + bipo::default_tokenizer_path() + ")");
     cli.add_option("--device", device, "cpu, cuda or cuda:N");
     cli.add_option("--threads", threads, "torch intra-op threads (0 = all cores)")->check(CLI::NonNegativeNumber);
     cli.add_option("--batch", batch, "records per forward pass")->check(CLI::PositiveNumber);
@@ -26,6 +28,11 @@ int main(int argc, char** argv) {
     CLI11_PARSE(cli, argc, argv);
 
     bipo::set_torch_threads(threads > 0 ? threads : static_cast<int>(std::thread::hardware_concurrency()));
+    if (model.empty()) {
+      model = bipo::default_tokenizer_path();
+      if (!std::filesystem::exists(model))
+        throw bipo::Error(fmt::format("no default tokenizer '{}' (set BIPO_MODELS_DIR or give -m FILE.tok)", model));
+    }
     const bipo::Tokenizer tok = bipo::Tokenizer::load(model, bipo::parse_device(device));
     motion::RecordSource src(input);
     motion::RecordSink sink(output);

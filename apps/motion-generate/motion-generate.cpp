@@ -1,12 +1,15 @@
-// motion-generate: text -> BiPO token records (51 KV-cached AR steps + 25 refinement passes).
+// motion-generate: text -> BiPO motions (51 KV-cached AR steps + 25 refinement passes), written
+// as features (default), joints or token records.
 #include <algorithm>
 #include <fstream>
 #include <map>
 
+#include "motion/features.h"
 #include "motion/npy.h"
 
 #include "bipo/error.h"
 #include "bipo/generate.h"
+#include "bipo/model.h"
 #include "bipo/text_encoder.h"
 #include "bipo/token_io.h"
 #include "bipo/transformer.h"
@@ -25,12 +28,17 @@ struct Prompt {
 int main(int argc, char** argv) {
   return app::run("motion-generate", [&] {
     auto cli = app::make_cli("motion-generate",
-                             "Generates motion token records from captions with the BiPO transformer. Prompts come "
-                             "from --text, --text-file (one per line, optionally 'text#frames') or the captions of "
-                             "an input record stream. Pipe the tokens into motion-detokenize.",
-                             "motion-generate --model bipo.safetensors --text 'a person walks forward' -o walk.bipo");
+                             "Generates motions from captions with the BiPO transformer (by default the shipped "
+                             "models/bipo.safetensors and its tokenizer). Prompts come from --text, --text-file (one "
+                             "per line, optionally 'text#frames') or the captions of an input record stream. Writes "
+                             "unnormalized feature records (T = 4 x tokens, 263 dims), which motion-render, "
+                             "motion-export and motion-edit read; --as joints writes joint positions, --as tokens "
+                             "the token records (pipe them into motion-detokenize).",
+                             "motion-generate --text 'a person waves with the left hand' | motion-render -o wave.mp4\n"
+                             "  motion-generate --text 'a person walks forward' --as tokens -o walk.bipo\n"
+                             "  motion-generate --text 'a person jumps' --text-encoder clip:PATH/ViT-B-32.pt -o jump.bipo");
     app::CommonOptions o;
-    std::string in, text_file, encoder = "builtin", as = "tokens", condition;
+    std::string in, text_file, encoder, clip_vocab, tokenizer_path, as = "features", condition;
     std::vector<std::string> texts;
     int64_t samples = 1, length = 0, top_k = 0, batch = 32, n_head = 0;
     double temperature = 1.0;
@@ -41,11 +49,16 @@ int main(int argc, char** argv) {
     cli->add_option("--condition", condition, "Condition vectors (N, clip_dim) .npy, one prompt per row")
         ->check(CLI::ExistingFile);
     app::add_output(*cli, o);
-    app::add_model(*cli, o)->required();
+    app::add_model(*cli, o)->description("BiPO transformer (default: " + bipo::default_model_path() + ")");
+    cli->add_option("--tokenizer", tokenizer_path, "Tokenizer of the model (default: the one the model records, "
+                    "beside it)")->type_name("FILE")->check(CLI::ExistingFile);
     app::add_seed(*cli, o);
     app::add_threads(*cli, o);
     app::add_log_level(*cli);
-    cli->add_option("--text-encoder", encoder, "Text encoder: builtin, builtin:PATH, clip:PATH, clip-state:PATH");
+    cli->add_option("--text-encoder", encoder, "Text encoder: builtin, builtin:PATH, clip:PATH, clip-state:PATH "
+                    "(default: the one the model was trained with)");
+    cli->add_option("--clip-vocab", clip_vocab, "CLIP BPE vocabulary bpe_simple_vocab_16e6.txt.gz (default: beside "
+                    "the clip:PATH weights)")->type_name("FILE")->check(CLI::ExistingFile);
     cli->add_option("--samples", samples, "Motions per prompt")->check(app::positive());
     cli->add_flag("--greedy", greedy, "Argmax decoding instead of sampling");
     cli->add_option("--temperature", temperature, "Softmax temperature")->check(CLI::PositiveNumber);
@@ -55,12 +68,9 @@ int main(int argc, char** argv) {
         ->check(CLI::Range(4, 200));
     cli->add_option("--batch", batch, "Motions generated together")->check(app::positive());
     cli->add_option("--n-head", n_head, "Attention heads, for official .pth checkpoints (default 16)");
-    cli->add_option("--as", as, "Output: tokens (features and joints need a tokenizer: not wired yet)")
+    cli->add_option("--as", as, "Output: features (default, what motion-render reads), joints or tokens")
         ->check(CLI::IsMember({"tokens", "features", "joints"}));
     app::parse(*cli, argc, argv);
-    if (as != "tokens")
-      throw bipo::Error("--as " + as + " needs the tokenizer checkpoint loader, which this build does not have yet; "
-                        "pipe the tokens into motion-detokenize");
     if (o.threads > 0) torch::set_num_threads(o.threads);
 
     std::vector<Prompt> prompts;
@@ -100,15 +110,15 @@ int main(int argc, char** argv) {
     if (prompts.empty()) throw bipo::Error("no prompt: give --text, --text-file, --condition or an input with captions");
 
     bipo::keep_freed_memory();
-    auto model = bipo::load_transformer(o.model, n_head);
+    const bipo::Model bm = bipo::load_model(o.model, tokenizer_path, as != "tokens", n_head);
+    auto model = bm.transformer;
     if (cond_rows.defined() && cond_rows.size(1) != model->config().clip_dim)
       throw bipo::Error(fmt::format("'{}': conditions are {}-dim, the model expects {}", condition, cond_rows.size(1),
                                     model->config().clip_dim));
     const bool need_text = std::any_of(prompts.begin(), prompts.end(), [](const Prompt& p) { return p.condition_row < 0; });
-    auto enc = need_text ? bipo::make_text_encoder(encoder) : nullptr;
-    if (enc && enc->dim() != model->config().clip_dim)
-      throw bipo::Error(fmt::format("text encoder '{}' gives {}-dim features, the model expects {}", encoder,
-                                    enc->dim(), model->config().clip_dim));
+    std::string mismatch;
+    auto enc = need_text ? bm.make_text_encoder(encoder, clip_vocab, "cpu", &mismatch) : nullptr;
+    if (!mismatch.empty()) app::warn("{}", mismatch);
     // Jobs: (prompt, sample); a batch holds jobs with the same forced length.
     struct Job { size_t prompt; int64_t sample; };
     std::map<int64_t, std::vector<Job>> by_length;
@@ -138,14 +148,35 @@ int main(int argc, char** argv) {
         for (size_t j = b0; j < b1; ++j) {
           const auto& job = jobs[j];
           const auto& pr = prompts[job.prompt];
-          const int64_t L = r.lengths[j - b0].item<int64_t>();
-          auto rec = bipo::record_from_tokens(samples > 1 ? fmt::format("{}_{}", pr.name, job.sample) : pr.name,
-                                              bipo::cut_tokens(r.tokens[j - b0], L));
+          int64_t L = r.lengths[j - b0].item<int64_t>();
+          const std::string name = samples > 1 ? fmt::format("{}_{}", pr.name, job.sample) : pr.name;
+          if (L < 1) {
+            app::warn("'{}': the model ended the motion at once; keeping its first token", name);
+            L = 1;
+          }
+          auto rec = bipo::record_from_tokens(name, bipo::cut_tokens(r.tokens[j - b0], L));
           if (!pr.text.empty()) rec.captions = {pr.text};
-          rec.meta["generator"] = {{"model", o.model}, {"seed", o.seed}, {"sample", job.sample},
+          const std::string tok_hash = bm.tokenizer ? bm.tokenizer->hash() : bm.tokenizer_hash();
+          if (!tok_hash.empty()) rec.meta["tokenizer"] = tok_hash;
+          rec.meta["generator"] = {{"model", bm.path}, {"seed", o.seed}, {"sample", job.sample},
                                    {"text_encoder", enc ? enc->name() : "condition"}, {"greedy", greedy}, {"refine", !no_refine}};
           out[job.prompt * samples + job.sample] = std::move(rec);
         }
+      }
+    }
+    if (as != "tokens") {
+      // Decode in one batched pass; features are unnormalized [4 L, 263], joints [4 L, 22, 3].
+      std::vector<motion::Array<int32_t>> codes;
+      for (const auto& r : out) codes.push_back(r.ints());
+      const auto feats = bm.tokenizer->detokenize(codes);
+      for (size_t i = 0; i < out.size(); ++i) {
+        motion::Record rec = as == "joints" ? motion::Record::joints(out[i].name, motion::recover_joints(feats[i]))
+                                            : motion::Record::features(out[i].name, feats[i]);
+        rec.fps = out[i].fps;
+        rec.captions = out[i].captions;
+        rec.meta = out[i].meta;
+        rec.meta.erase("n_frames");
+        out[i] = std::move(rec);
       }
     }
     auto sink = app::open_output(o.output);

@@ -3,11 +3,13 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include <filesystem>
 #include <thread>
 
 #include "common/app.h"
 #include "bipo/device.h"
 #include "bipo/error.h"
+#include "bipo/model.h"
 #include "bipo/tokenizer.h"
 #include "motion/features.h"
 #include "motion/record.h"
@@ -19,7 +21,7 @@ int main(int argc, char** argv) {
     int threads = 0, batch = 64;
     cli.add_option("input", input, "features/joints .npy, dataset folder or record stream (- = stdin)");
     cli.add_option("-o,--output", output, "token stream file (- = stdout)");
-    cli.add_option("-m,--model", model, "tokenizer file (motion-train-vq / motion-import-vq)")->required();
+    cli.add_option("-m,--model", model, "tokenizer file (motion-train-vq / motion-import-vq) (default: " + bipo::default_tokenizer_path() + ")");
     cli.add_option("--device", device, "cpu, cuda or cuda:N");
     cli.add_option("--threads", threads, "torch intra-op threads (0 = all cores)")->check(CLI::NonNegativeNumber);
     cli.add_option("--split", split, "dataset split when the input is a folder");
@@ -28,6 +30,11 @@ int main(int argc, char** argv) {
     CLI11_PARSE(cli, argc, argv);
 
     bipo::set_torch_threads(threads > 0 ? threads : static_cast<int>(std::thread::hardware_concurrency()));
+    if (model.empty()) {
+      model = bipo::default_tokenizer_path();
+      if (!std::filesystem::exists(model))
+        throw bipo::Error(fmt::format("no default tokenizer '{}' (set BIPO_MODELS_DIR or give -m FILE.tok)", model));
+    }
     const bipo::Tokenizer tok = bipo::Tokenizer::load(model, bipo::parse_device(device));
     motion::RecordSource src(input, split);
     motion::RecordSink sink(output);

@@ -30,6 +30,48 @@ std::string Model::text_encoder() const {
   return it->second;
 }
 
+std::string Model::tokenizer_hash() const {
+  const auto it = meta.find("tokenizer");
+  return it == meta.end() ? "" : it->second;
+}
+
+std::unique_ptr<TextEncoder> Model::make_text_encoder(const std::string& spec, const std::string& clip_vocab,
+                                                      const std::string& device, std::string* mismatch) const {
+  if (mismatch) mismatch->clear();
+  const std::string recorded = text_encoder();
+  std::string use = spec.empty() ? recorded : spec;
+  if (spec.empty() && use.rfind("clip:", 0) == 0 && !fs::exists(use.substr(5)))
+    throw Error(fmt::format("'{}' was trained with text encoder '{}': give --text-encoder clip:PATH/ViT-B-32.pt",
+                            path, recorded));
+  auto enc = bipo::make_text_encoder(use, clip_vocab, device);
+  const auto h = meta.find("text_encoder_hash");
+  if (h != meta.end() && !h->second.empty() && h->second != enc->hash()) {
+    const std::string msg = fmt::format("'{}' was trained with text encoder '{}' ({}), but '{}' is {}", path,
+                                        recorded, h->second, use, enc->hash());
+    if (spec.empty()) throw Error(msg + "; give --text-encoder with the weights it was trained with");
+    if (mismatch) *mismatch = msg;
+  }
+  if (!transformer.is_empty() && enc->dim() != transformer->config().clip_dim)
+    throw Error(fmt::format("text encoder '{}' gives {}-dim features, '{}' expects {}", use, enc->dim(), path,
+                            transformer->config().clip_dim));
+  return enc;
+}
+
+void Model::check_tokens(const motion::Record& r, const std::string& what) const {
+  if (tokenizer) return tokenizer->check_token_record(r, what);
+  if (r.kind != motion::RecordKind::kTokens)
+    throw Error(fmt::format("{}: expected a tokens record, got {}", what, motion::record_kind_name(r.kind)));
+  const std::string want = tokenizer_hash();
+  const bool has = r.meta.contains("tokenizer") && r.meta["tokenizer"].is_string();
+  if (want.empty()) return;
+  if (!has) throw Error(fmt::format("{}: the tokens carry no tokenizer hash (meta \"tokenizer\"); '{}' needs tokens of "
+                                    "tokenizer {}", what, path, want));
+  const std::string got = r.meta["tokenizer"].get<std::string>();
+  if (got != want)
+    throw Error(fmt::format("{}: the tokens were made by tokenizer {}, but '{}' was trained on tokenizer {}; "
+                            "tokenize again with that tokenizer", what, got, path, want));
+}
+
 Model load_model(const std::string& model_path, const std::string& tokenizer_path, bool need_tokenizer,
                  int64_t n_head, torch::Device device) {
   Model m;
@@ -44,8 +86,6 @@ Model load_model(const std::string& model_path, const std::string& tokenizer_pat
   m.transformer = load_transformer(m.path, n_head);
   m.transformer->to(device);
   m.transformer->eval();
-  if (!need_tokenizer && tokenizer_path.empty()) return m;
-
   std::string tp = tokenizer_path;
   const fs::path dir = fs::path(m.path).parent_path();
   if (tp.empty()) {
