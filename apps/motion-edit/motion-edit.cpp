@@ -168,7 +168,7 @@ int main(int argc, char** argv) {
             rec.captions = it.source.captions;
             const auto meta = rec.meta;
             rec.meta = it.source.meta;
-            rec.meta["n_frames"] = meta["n_frames"];
+            rec.meta["n_frames"] = meta.at("n_frames");
             if (!bm.tokenizer_hash().empty()) rec.meta["tokenizer"] = bm.tokenizer_hash();
           }
         } else {

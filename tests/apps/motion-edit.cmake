@@ -23,7 +23,7 @@ bipo_app_test(edit/happy COMMAND ${CASE} ok [=[
 ]=])
 
 # With the tiny model ($TINY, made by the tiny_bipo fixture). in.npy: a synthetic walk's features.
-set(EDIT_IN [=[motion-synth --family walk --seconds 4 --seed 1 -o - | motion-features -o $TMP/in.npy
+set(EDIT_IN [=[motion-synth --family walk --seconds 5 --seed 1 -o - | motion-features -o $TMP/in.npy
   T=$(motion-info $TMP/in.npy | sed -nE 's/.* features +float32 +\(([0-9]+), 263\).*/\1/p')
   test -n "$T"
   S=$(stat -c %s $TMP/in.npy)

@@ -62,3 +62,8 @@ bipo_tiny_test(generate/tiny_text_to_bvh_pipeline ok [=[
   BIPO_MODELS_DIR=$TINY/models $BIPO_SOURCE_DIR/pipelines/text_to_bvh.sh 'a person walks forward' $TMP/walk.bvh 3
   head -1 $TMP/walk.bvh | grep -F HIERARCHY
 ]=])
+# --text-encoder clip:PATH and --clip-vocab reach the CLIP loader, which checks the archive against
+# the vocabulary (the fixture tower has 1000 tokens: it is not a real CLIP).
+bipo_tiny_test(generate/tiny_clip_encoder_reaches_loader fail "has a 1000-token vocabulary, the CLIP tokenizer needs 49408" [=[
+  motion-generate --model $TINY/bipo.safetensors --tokenizer $TINY/tiny.tok --text 'a man walks' --text-encoder clip:$DATA/fixtures/clip_text_tower/clip_text_tiny_jit.pt --clip-vocab $DATA/clip/bpe_simple_vocab_16e6.txt.gz -o $TMP/out.bipo
+]=])

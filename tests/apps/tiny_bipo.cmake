@@ -1,7 +1,7 @@
 include_guard(GLOBAL)
 # A tiny BiPO model made by the tools themselves (seconds), shared by the motion-generate and
 # motion-edit cases through the CTest fixture "tiny_bipo". $TINY holds
-#   data/                    motion-synth --small
+#   data/                    motion-synth --small (the 8 test clips train the transformer)
 #   tiny.tok                 a 512-code tokenizer (motion-train-vq, 2 iterations)
 #   bipo.safetensors         a 1-layer transformer trained 2 steps on its tokens (builtin text)
 #   models/                  bipo.safetensors + tokenizer.tok + builtin_text.safetensors, for
@@ -13,7 +13,7 @@ if(TARGET motion-train-bipo AND TARGET motion-train-vq)
     motion-synth --small -q -o "$TINY/data"
     motion-train-vq "$TINY/data" -o "$TINY/vq" --root-width 16 --width 16 --depth 1 --batch 2 --window 32 --warmup 1 --iters 1 --eval-every 5 --val-clips 1 --val-split test --seed 1 >/dev/null
     cp "$TINY/vq/last.tok" "$TINY/tiny.tok"
-    motion-tokenize "$TINY/data" --split train -m "$TINY/tiny.tok" -o "$TINY/train.bipo"
+    motion-tokenize "$TINY/data" --split test --threads 1 -m "$TINY/tiny.tok" -o "$TINY/train.bipo"
     motion-train-bipo "$TINY/train.bipo" -o "$TINY/bipo.safetensors" --iters 2 --batch 4 --embed-dim 16 --layers 1 --heads 2 --cache-dir "$TINY" --seed 1 --log-level error
     cp "$TINY/bipo.safetensors" "$TINY/models/bipo.safetensors"
     cp "$TINY/tiny.tok" "$TINY/models/tokenizer.tok"

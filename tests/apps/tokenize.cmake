@@ -7,7 +7,11 @@ bipo_app_test(tokenize_help COMMAND motion-tokenize --help PASS_REGEX "Turns mot
 bipo_app_test(detokenize_help COMMAND motion-detokenize --help PASS_REGEX "back into motion features")
 bipo_app_test(tokenize_missing_input COMMAND motion-tokenize nonexistent.npy -m ${TOK_MODEL}
   PASS_REGEX "motion-tokenize: error: .*nonexistent.npy")
-bipo_app_test(tokenize_needs_model COMMAND motion-tokenize x.npy PASS_REGEX "--model is required")
+# Without -m the shipped tokenizer (models/tokenizer.tok, or under $BIPO_MODELS_DIR) is used.
+bipo_app_test(tokenize_default_model_missing COMMAND sh -c "BIPO_MODELS_DIR=/nonexistent motion-tokenize x.npy"
+  PASS_REGEX "motion-tokenize: error: no default tokenizer '/nonexistent/tokenizer.tok' \\(set BIPO_MODELS_DIR or give -m FILE.tok\\)")
+bipo_app_test(detokenize_default_model_missing COMMAND sh -c "BIPO_MODELS_DIR=/nonexistent motion-detokenize x.bipo"
+  PASS_REGEX "motion-detokenize: error: no default tokenizer '/nonexistent/tokenizer.tok'")
 bipo_app_test(tokenize_bad_device COMMAND motion-tokenize x.npy -m ${TOK_MODEL} --device tpu
   PASS_REGEX "bad device 'tpu' \\(expected cpu, cuda, cuda:N or auto\\)")
 bipo_app_test(tokenize_bad_model COMMAND motion-tokenize x.npy -m ${PROJECT_SOURCE_DIR}/CMakeLists.txt
