@@ -23,7 +23,7 @@ bipo_app_test(edit/happy COMMAND ${CASE} ok [=[
 ]=])
 
 # With the tiny model ($TINY, made by the tiny_bipo fixture). in.npy: a synthetic walk's features.
-set(EDIT_IN [=[motion-synth --family walk --seconds 5 --seed 1 -o - | motion-features -o $TMP/in.npy
+set(EDIT_IN [=[motion-synth --family walk --seconds 4.95 --seed 1 -o - | motion-features -o $TMP/in.npy
   T=$(motion-info $TMP/in.npy | sed -nE 's/.* features +float32 +\(([0-9]+), 263\).*/\1/p')
   test -n "$T"
   S=$(stat -c %s $TMP/in.npy)
@@ -38,6 +38,12 @@ bipo_tiny_test(edit/tiny_features_keep_outside_frames ok "${EDIT_IN}" [=[
   cmp -i $((H + 80 * 1052)) $TMP/in.npy $TMP/e.npy
   ! cmp -s -i $((H + 40 * 1052)) -n $((40 * 1052)) $TMP/in.npy $TMP/e.npy
   motion-info --json $TMP/e.npy
+  # --outpaint on 99 frames (24 tokens): frames 24:72 are kept, the end window also covers 96:99.
+  test "$T" -eq 99
+  motion-edit $TMP/in.npy $M --outpaint --text 'a person jumps' --seed 2 -o $TMP/o.npy
+  test "$(stat -c %s $TMP/o.npy)" -eq "$S"
+  cmp -i $((H + 24 * 1052)) -n $((48 * 1052)) $TMP/in.npy $TMP/o.npy
+  ! cmp -s -i $((H + 96 * 1052)) $TMP/in.npy $TMP/o.npy
   motion-edit $TMP/in.npy $M --frames 40:80 --parts L_Arm,R_Arm --text 'a person waves' --seed 2 -o $TMP/p.bipo
   motion-info --json $TMP/p.bipo | grep -F '"edits":[{"frames":[40,80],"parts":["L_Arm","R_Arm"]}'
   motion-edit $TMP/in.npy $M --frames 40:80 --parts L_Arm,R_Arm --text 'a person waves' --seed 2 -o $TMP/q.bipo
