@@ -40,7 +40,7 @@ int main(int argc, char** argv) {
         "Regenerates part of each motion: the middle 50% (--inpaint), the outer 25% at each end (--outpaint), the "
         "second half (--prefix keeps the first), the first half (--suffix), or frame windows (--frames), optionally "
         "only some body parts (--parts). Input: token records (checked against the model's tokenizer) or feature "
-        "records/.npy (tokenized with it). Output (--as): features by default, which motion-render reads (frames "
+        "records/.npy (tokenized with it; joints are taken as their features). Output (--as): features by default, which motion-render reads (frames "
         "outside the edit are the input's, cross-faded over --crossfade frames inside each border), joints, or "
         "tokens. Known tokens are context on both sides; meta.edits marks the edited frames and parts.",
         "motion-tokenize clip.npy | motion-edit --inpaint --text 'a person jumps' | motion-render -o edit.mp4\n"
@@ -209,9 +209,9 @@ int main(int argc, char** argv) {
       Item it;
       if (r->kind == motion::RecordKind::kTokens) {
         bm.check_tokens(*r, what);
-      } else if (r->kind != motion::RecordKind::kFeatures) {
-        throw bipo::Error(fmt::format("{}: expected token or feature records, got {} (motion-features turns joints "
-                                      "into features)", what, motion::record_kind_name(r->kind)));
+      } else if (r->kind != motion::RecordKind::kFeatures && r->kind != motion::RecordKind::kJoints) {
+        throw bipo::Error(fmt::format("{}: expected token, feature or joint records, got {}", what,
+                                      motion::record_kind_name(r->kind)));
       }
       try {
         if (r->kind == motion::RecordKind::kTokens) {
@@ -223,7 +223,8 @@ int main(int argc, char** argv) {
                                           "(give --tokenizer FILE.tok)", bm.path));
           if (r->meta.value("normalized", false))
             throw bipo::Error("features are normalized; give unnormalized features (motion-norm --inverse)");
-          it.original = r->floats();
+          // Joints are edited as their features (motion-features), which the output then keeps.
+          it.original = r->kind == motion::RecordKind::kJoints ? motion::extract_features(r->floats()) : r->floats();
           const int64_t D = bm.tokenizer->normalizer().dim();
           if (it.original.ndim() != 2 || it.original.dim(1) != D || it.original.dim(0) < 4)
             throw bipo::Error(fmt::format("expected features [T >= 4, {}], got {}", D,

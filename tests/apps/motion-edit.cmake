@@ -57,6 +57,8 @@ bipo_tiny_test(edit/tiny_tokens_in ok "${EDIT_IN}" [=[
   motion-edit $TMP/t.bipo $M --inpaint --text 'a person jumps' --as tokens | motion-detokenize -m $TINY/tiny.tok | motion-info - | grep -E 'features +float32'
   motion-edit $TMP/in.npy $M --suffix --text 'a person jumps' --as joints -o $TMP/j.npy
   motion-info $TMP/j.npy | grep -E "joints +float32 +\($T, 22, 3\)"
+  motion-synth --family jog --seconds 3 --seed 2 -o $TMP/w.npy
+  motion-edit $TMP/w.npy $M --inpaint --text 'a person jumps' | motion-info - | grep -E 'features +float32 +\([0-9]+, 263\) .*edits 1'
 ]=])
 bipo_tiny_test(edit/tiny_other_tokenizer fail "the tokens were made by tokenizer 600b3856180385bb, this model is" "${EDIT_IN}" [=[
   motion-tokenize $TMP/in.npy -m $BIPO_SOURCE_DIR/tests/data/versioning/tokenizer_v1.safetensors -o $TMP/t.bipo
