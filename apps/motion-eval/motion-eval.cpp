@@ -3,15 +3,60 @@
 #include <fmt/format.h>
 
 #include <cstdio>
+#include <chrono>
 #include <filesystem>
+#include <memory>
+#include <nlohmann/json.hpp>
 
 #include "common/app.h"
 #include "bipo/error.h"
+#include "bipo/eval_sources.h"
 #include "bipo/evaluation.h"
+#include "bipo/model.h"
 #include "motion/io.h"
 #include "motion/npy.h"
 
 namespace {
+
+std::string file_name(const std::string& p) { return std::filesystem::path(p).filename().string(); }
+
+// The method under evaluation and its JSON header fields (', "model": ...').
+std::pair<std::unique_ptr<bipo::MotionSource>, std::string> make_source(
+    const std::string& task, const std::string& model_path, const std::string& tokenizer_path,
+    std::string text_spec, const motion::Normalizer& norm, uint64_t seed) {
+  bipo::SampleOptions so;  // the protocol: categorical, temperature 1, no top-k, refinement on
+  so.seed = seed;
+  if (task == "recon") {
+    std::shared_ptr<bipo::Tokenizer> tok;
+    if (tokenizer_path.empty() && !model_path.empty())
+      tok = bipo::load_model(model_path).tokenizer;
+    else
+      tok = std::make_shared<bipo::Tokenizer>(bipo::Tokenizer::load(
+          tokenizer_path.empty() ? bipo::default_tokenizer_path() : tokenizer_path));
+    const std::string name = fmt::format("BiPO tokenizer reconstruction ({})", tok->hash());
+    return {std::make_unique<bipo::ReconSource>(name, tok, norm),
+            fmt::format(R"(, "tokenizer": "{}")", tok->hash())};
+  }
+  auto model = bipo::load_model(model_path, tokenizer_path);
+  if (text_spec.empty()) text_spec = model.text_encoder();
+  std::shared_ptr<bipo::TextEncoder> text = bipo::make_text_encoder(text_spec);
+  const auto rec = model.meta.find("text_encoder_hash");
+  if (rec != model.meta.end() && !rec->second.empty() && rec->second != text->hash())
+    fmt::print(stderr, "motion-eval: warning: the model was trained with text encoder {}, '{}' is {}\n",
+               rec->second, text_spec, text->hash());
+  const std::string mname = file_name(model.path);
+  const std::string extra = fmt::format(R"(, "model": {}, "tokenizer": "{}", "text_encoder": {})",
+                                        nlohmann::json(mname).dump(), model.tokenizer->hash(),
+                                        nlohmann::json(text->name()).dump());
+  if (task == "t2m")
+    return {std::make_unique<bipo::T2MSource>(fmt::format("BiPO (ours, {})", mname), model.transformer,
+                                              model.tokenizer, text, norm, so),
+            extra};
+  const auto t = bipo::parse_edit_task(task);
+  return {std::make_unique<bipo::EditSource>(fmt::format("BiPO {} (ours, {})", task, mname), t,
+                                             model.transformer, model.tokenizer, text, norm, so),
+          extra};
+}
 
 int eval_main(int argc, char** argv) {
   CLI::App cli{"Evaluates motions with the T2M evaluator and prints the paper's Table 1 layout "
@@ -19,14 +64,15 @@ int eval_main(int argc, char** argv) {
                "repeats). Progress goes to stderr.",
                "motion-eval"};
   std::string data, evaluator_path, glove, glove_prefix = "our_vab", mean_path, std_path;
-  std::string output = "-", task = "t2m", model, text_encoder = "builtin", mm = "on";
+  std::string output = "-", task = "t2m", model_path, tokenizer_path, text_encoder, mm = "on";
   bool json = false, real_only = false;
   bipo::EvalOptions opt;
   cli.add_option("--data", data, "Dataset folder (HumanML3D layout: <split>.txt, new_joint_vecs/, texts/)")
       ->required();
   cli.add_option("--split", opt.set.split, "Split to evaluate")->capture_default_str();
   cli.add_option("--evaluator", evaluator_path,
-                 "Evaluator weights: the official finest.tar or our .safetensors")->required();
+                 "Evaluator weights: the official finest.tar or our .safetensors (default: the "
+                 "shipped models/evaluator.safetensors)");
   cli.add_option("--glove", glove, "Folder with <prefix>_data.npy and <prefix>_words.pkl/_idx.pkl "
                  "(or <prefix>_words.txt); see docs/evaluator.md. Default: the vectors stored in "
                  "an evaluator trained by motion-train-eval");
@@ -38,7 +84,7 @@ int eval_main(int argc, char** argv) {
       ->check(CLI::PositiveNumber);
   cli.add_option("--mm", mm, "MultiModality on or off")->check(CLI::IsMember({"on", "off"}))
       ->capture_default_str();
-  cli.add_option("--seed", opt.seed, "Seed of the loader and of the index draws")->capture_default_str();
+  cli.add_option("--seed", opt.seed, "Seed of the loader, the index draws and the sampling")->capture_default_str();
   cli.add_option("--diversity-times", opt.diversity_times,
                  "Diversity pairs (0: the protocol's 300, or 100 when N <= 300)")->capture_default_str();
   cli.add_option("--batch-size", opt.set.batch_size, "R-precision batch")->capture_default_str();
@@ -49,8 +95,13 @@ int eval_main(int argc, char** argv) {
                  "suffix (Table 2)")
       ->check(CLI::IsMember({"t2m", "recon", "inpaint", "outpaint", "prefix", "suffix"}))
       ->capture_default_str();
-  cli.add_option("--model", model, "BiPO model (tokenizer + transformer)");
-  cli.add_option("--text-encoder", text_encoder, "Text encoder spec (clip:PATH, builtin)")->capture_default_str();
+  cli.add_option("--model", model_path, "BiPO transformer (default: the shipped models/bipo.safetensors)");
+  cli.add_option("--tokenizer", tokenizer_path, "Tokenizer (default: the one the model records, or "
+                 "tokenizer.tok beside it; --task recon: the shipped models/tokenizer.tok)");
+  cli.add_option("--text-encoder", text_encoder, "Text encoder spec (clip:PATH, builtin[:PATH]); "
+                 "default: the one the model was trained with");
+  int threads = 0;
+  cli.add_option("--threads", threads, "Torch intra-op threads (0: torch's default)");
   cli.add_flag("--real-only", real_only, "Only the 'Real motion' row");
   cli.add_flag("--json", json, "JSON instead of a markdown table");
   cli.add_option("-o,--output", output, "Output file ('-' = stdout)")->capture_default_str();
@@ -62,11 +113,8 @@ int eval_main(int argc, char** argv) {
   opt.mm = mm == "on";
   opt.progress = [](const std::string& line) { fmt::print(stderr, "{}\n", line); };
   opt.validate();
-  if (!real_only)
-    throw bipo::Error(fmt::format(
-        "task '{}' needs the tokenizer and the BiPO transformer (--model), which this build "
-        "cannot run yet; use --real-only for the 'Real motion' row",
-        task));
+  if (threads > 0) torch::set_num_threads(threads);
+  if (evaluator_path.empty()) evaluator_path = bipo::default_evaluator_path();
   if (mean_path.empty()) mean_path = (std::filesystem::path(data) / "Mean.npy").string();
   if (std_path.empty()) std_path = (std::filesystem::path(data) / "Std.npy").string();
 
@@ -89,10 +137,26 @@ int eval_main(int argc, char** argv) {
              opt.set.split, clips.size() / opt.set.batch_size, opt.set.batch_size);
 
   std::vector<bipo::EvalRow> rows;
+  std::unique_ptr<bipo::MotionSource> source;
+  std::string extra;  // model, tokenizer and text encoder for the JSON header
+  if (!real_only) {
+    std::tie(source, extra) = make_source(task, model_path, tokenizer_path, text_encoder, norm, opt.seed);
+    if (opt.mm && task != "t2m") {
+      fmt::print(stderr, "motion-eval: MultiModality is for t2m only: off for task '{}'\n", task);
+      opt.mm = false;
+    }
+  }
   rows.push_back(bipo::evaluate_real(evaluator, clips, norm, wv, opt));
+  if (source) {
+    const auto t1 = std::chrono::steady_clock::now();
+    rows.push_back(bipo::evaluate_source(evaluator, *source, clips, norm, wv, opt));
+    fmt::print(stderr, "motion-eval: {}: {:.1f} s ({:.2f} s per repeat)\n", source->name(),
+               std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count(),
+               std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count() / opt.repeats);
+  }
   const std::string text =
-      json ? bipo::format_table_json(rows, fmt::format(R"({{"split": "{}", "seed": {}, "task": "{}"}})",
-                                                       opt.set.split, opt.seed, task))
+      json ? bipo::format_table_json(rows, fmt::format(R"({{"split": "{}", "seed": {}, "task": "{}"{}}})",
+                                                       opt.set.split, opt.seed, task, extra))
            : bipo::format_table_markdown(rows);
   motion::AtomicFile out(output, false);
   out.stream() << text;

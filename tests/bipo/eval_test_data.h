@@ -19,9 +19,9 @@ inline std::string wv_dir() { return bipo_test::source_dir() + "/tests/data/word
 
 // A tiny dataset in the HumanML3D layout: n clips of 40..(40+2n) frames with 12-d features, two
 // whole-clip captions each, plus a captioned sub-clip on every third clip, a clip that is too
-// short, one that is too long and one without a texts/ file.
+// short, one that is too long and one without a texts/ file. `dim`: the feature width.
 inline std::string write_dataset(const std::string& dir, int n,
-                                 const std::string& split_name = "test") {
+                                 const std::string& split_name = "test", int64_t dim = kDim) {
   namespace fs = std::filesystem;
   fs::create_directories(dir + "/new_joint_vecs");
   fs::create_directories(dir + "/texts");
@@ -29,10 +29,10 @@ inline std::string write_dataset(const std::string& dir, int n,
   const char* phrases[] = {"person/NOUN walk/VERB forward/ADV", "person/NOUN left/ADJ",
                            "walk/VERB", "zebra/NOUN walk/VERB left/ADV person/NOUN"};
   auto write_clip = [&](const std::string& id, int64_t frames, int salt) {
-    motion::FloatArray f({frames, kDim});
+    motion::FloatArray f({frames, dim});
     for (int64_t t = 0; t < frames; ++t)
-      for (int64_t k = 0; k < kDim; ++k)
-        f.data[t * kDim + k] = static_cast<float>(std::sin(0.05 * t * (k + 1) + salt) + 0.1 * salt);
+      for (int64_t k = 0; k < dim; ++k)
+        f.data[t * dim + k] = static_cast<float>(std::sin(0.05 * t * (k + 1) + salt) + 0.1 * salt);
     motion::write_npy(dir + "/new_joint_vecs/" + id + ".npy", f);
     split << id << "\n";
   };
@@ -49,8 +49,8 @@ inline std::string write_dataset(const std::string& dir, int n,
   write_clip("long", 200, 2);
   std::ofstream(dir + "/texts/long.txt") << "too long#walk/VERB#0.0#0.0\n";
   write_clip("notext", 60, 3);
-  motion::write_npy(dir + "/Mean.npy", motion::FloatArray({kDim}, std::vector<float>(kDim, 0.1f)));
-  motion::write_npy(dir + "/Std.npy", motion::FloatArray({kDim}, std::vector<float>(kDim, 2.0f)));
+  motion::write_npy(dir + "/Mean.npy", motion::FloatArray({dim}, std::vector<float>(dim, 0.1f)));
+  motion::write_npy(dir + "/Std.npy", motion::FloatArray({dim}, std::vector<float>(dim, 2.0f)));
   return dir;
 }
 

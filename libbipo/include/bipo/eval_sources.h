@@ -1,0 +1,113 @@
+// The BiPO methods that motion-eval measures, as MotionSources of the T2M protocol
+// (bipo-model.md §7): text-to-motion generation (Table 1), tokenizer reconstruction (Table 4's
+// 'R' row) and the four temporal editing tasks (Table 2, BAMM's protocol mapped to BiPO, §6).
+//
+// Every source returns motions normalized with the EVALUATOR's statistics (the `eval_norm` given
+// to it, the protocol's meta/mean.npy and std.npy), zero padded [B, T, D] with T <= 196, and
+// lengths [B] pred_len = min(frames_per_token * L, 196). GT motions of the batch are taken from
+// EvalBatch::motions (normalized with eval_norm) and denormalized before tokenization.
+#pragma once
+
+#include <torch/torch.h>
+
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "bipo/edit.h"
+#include "bipo/evaluation.h"
+#include "bipo/generate.h"
+#include "bipo/text_encoder.h"
+#include "bipo/tokenizer.h"
+#include "bipo/transformer.h"
+#include "motion/normalize.h"
+
+namespace bipo {
+
+// The seed of the n-th generate() call of a source: a SplitMix64 mix of `seed` and the call
+// index (calls run in a fixed order: batch by batch, generations 0..n-1 within a batch), so an
+// evaluation with the same seed is the same bytes and every batch and sample draws differently.
+uint64_t eval_call_seed(uint64_t seed, uint64_t call);
+
+// Checks shared by the sources: eval_norm has the tokenizer's feature dim and a positive std,
+// every part has kNumCodes codes (the transformer's vocabulary), the text encoder's dim is the
+// transformer's clip_dim. Throws bipo::Error naming the mismatch.
+
+// T2M (Table 1): captions -> text encoder -> bipo::generate (one call for the whole batch) ->
+// tokens cut at the decoded length (L = 0: the official single token 1) -> detokenize.
+class T2MSource : public MotionSource {
+ public:
+  // `opts.seed` is the base seed (see eval_call_seed); the other fields are used as given
+  // (the protocol: categorical sampling, refinement on, temperature 1, no top-k).
+  T2MSource(std::string name, BipoTransformer model, std::shared_ptr<Tokenizer> tokenizer,
+            std::shared_ptr<TextEncoder> text, motion::Normalizer eval_norm, SampleOptions opts);
+  std::string name() const override { return name_; }
+  std::pair<torch::Tensor, torch::Tensor> generate(const EvalBatch& batch, int64_t sample) override;
+  // Generated token lengths of the last call, [B] int64 (before the L = 0 rule).
+  const torch::Tensor& last_token_lengths() const { return last_lengths_; }
+
+ private:
+  std::string name_;
+  BipoTransformer model_;
+  std::shared_ptr<Tokenizer> tokenizer_;
+  std::shared_ptr<TextEncoder> text_;
+  torch::Tensor mean_, std_;  // [D] the evaluator's statistics
+  SampleOptions opts_;
+  uint64_t n_calls_ = 0;
+  torch::Tensor last_lengths_;
+};
+
+// Reconstruction (Table 4 'R'): the GT motion of each item (its m frames) -> tokenize ->
+// detokenize. Deterministic; `sample` is ignored.
+class ReconSource : public MotionSource {
+ public:
+  ReconSource(std::string name, std::shared_ptr<Tokenizer> tokenizer, motion::Normalizer eval_norm);
+  std::string name() const override { return name_; }
+  std::pair<torch::Tensor, torch::Tensor> generate(const EvalBatch& batch, int64_t sample) override;
+
+ private:
+  std::string name_;
+  std::shared_ptr<Tokenizer> tokenizer_;
+  torch::Tensor mean_, std_;
+};
+
+// Which token positions of an M-token sequence an editing task keeps, and from which frames of
+// the m = 4 M frame GT they are encoded (BAMM's table, bipo-model.md §6). Each kept segment is
+// encoded on its own (frames [frame_begin, frame_end) -> floor(n / 4) tokens written from
+// token_begin); every other position < M is regenerated.
+struct KeptSegment {
+  int64_t frame_begin = 0, frame_end = 0;  // half-open frames of the GT
+  int64_t token_begin = 0;                 // where its tokens go
+};
+// inpaint: [0, m/4) -> 0 and [m - m/4, m) -> M - M/4; outpaint: [m/4, m - m/4) -> M/4;
+// prefix: [0, m/2) -> 0; suffix: [m/2, m) -> M - M/2 (divisions round down). Throws bipo::Error
+// when m is not frames_per_token * M or M < 2.
+std::vector<KeptSegment> kept_segments(EditTask task, int64_t m, int64_t M, int frames_per_token = 4);
+
+// Editing (Table 2): per item, the kept segments of the GT are tokenized, END is written at M,
+// and the other positions < M are filled by bipo::edit_tokens (one bidirectional pass per
+// position, END banned, conditioned on the caption) in one call per batch; the length stays M.
+// The regenerated windows are task_windows(task, M) widened to every position no segment fills
+// (outpainting's middle segment can encode one or two tokens fewer than the window leaves).
+class EditSource : public MotionSource {
+ public:
+  EditSource(std::string name, EditTask task, BipoTransformer model, std::shared_ptr<Tokenizer> tokenizer,
+             std::shared_ptr<TextEncoder> text, motion::Normalizer eval_norm, SampleOptions opts);
+  std::string name() const override { return name_; }
+  std::pair<torch::Tensor, torch::Tensor> generate(const EvalBatch& batch, int64_t sample) override;
+  // The batch's edit requests (what generate() passes to edit_tokens): tokens [6, M] with the
+  // kept segments' codes (0 at the regenerated positions), windows covering every other position.
+  std::vector<EditRequest> requests(const EvalBatch& batch) const;
+
+ private:
+  std::string name_;
+  EditTask task_;
+  BipoTransformer model_;
+  std::shared_ptr<Tokenizer> tokenizer_;
+  std::shared_ptr<TextEncoder> text_;
+  torch::Tensor mean_, std_;
+  SampleOptions opts_;
+  uint64_t n_calls_ = 0;
+};
+
+}  // namespace bipo

@@ -1,0 +1,227 @@
+#include "bipo/eval_sources.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <utility>
+
+#include "bipo/convert.h"
+#include "bipo/error.h"
+
+namespace bipo {
+
+uint64_t eval_call_seed(uint64_t seed, uint64_t call) {
+  uint64_t z = seed + 0x9e3779b97f4a7c15ULL * (call + 1);
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+  return z ^ (z >> 31);
+}
+
+namespace {
+
+constexpr int64_t kMaxMotionLength = 196;
+
+std::pair<torch::Tensor, torch::Tensor> norm_tensors(const motion::Normalizer& norm, const Tokenizer& tok) {
+  const int64_t d = tok.normalizer().mean.numel();
+  if (norm.mean.numel() != d || norm.std.numel() != d)
+    throw Error(fmt::format("evaluator statistics are {}-d (mean) and {}-d (std) but the tokenizer's features are {}-d",
+                            norm.mean.numel(), norm.std.numel(), d));
+  auto mean = to_tensor(norm.mean).reshape({d});
+  auto std = to_tensor(norm.std).reshape({d});
+  if (!(std > 0).all().item<bool>()) throw Error("evaluator std has a value <= 0");
+  return {mean, std};
+}
+
+void check_vocabulary(const Tokenizer& tok) {
+  for (const auto& p : tok.config().parts)
+    if (p.n_codes != kNumCodes)
+      throw Error(fmt::format("tokenizer part {} has {} codes but the BiPO transformer predicts {}", p.name,
+                              p.n_codes, kNumCodes));
+}
+
+void check_text(const TextEncoder& text, const BipoTransformer& model) {
+  if (text.dim() != model->config().clip_dim)
+    throw Error(fmt::format("text encoder '{}' gives {}-d conditions but the transformer expects {}-d", text.name(),
+                            text.dim(), model->config().clip_dim));
+}
+
+void check_batch(const EvalBatch& b, int64_t d) {
+  if (b.motions.dim() != 3 || b.motions.size(2) != d || b.m_lens.dim() != 1 ||
+      b.m_lens.size(0) != b.motions.size(0) || static_cast<int64_t>(b.captions.size()) != b.motions.size(0))
+    throw Error(fmt::format("eval batch: expected motions [B, T, {}] with B lengths and B captions, got {} motions, "
+                            "{} lengths, {} captions",
+                            d, b.motions.sizes(), b.m_lens.sizes(), b.captions.size()));
+}
+
+// The GT of item i: its first m_lens[i] frames, denormalized. [m, D]
+torch::Tensor gt_motion(const EvalBatch& b, int64_t i, const torch::Tensor& mean, const torch::Tensor& std) {
+  const int64_t m = b.m_lens[i].item<int64_t>();
+  return b.motions[i].narrow(0, 0, m) * std + mean;
+}
+
+// Unnormalized features [T_i, D] -> normalized with the evaluator's statistics, zero padded
+// [B, min(max T_i, 196), D], lengths [B] = min(T_i, 196).
+std::pair<torch::Tensor, torch::Tensor> pack(const std::vector<motion::FloatArray>& feats, const torch::Tensor& mean,
+                                             const torch::Tensor& std) {
+  const int64_t n = static_cast<int64_t>(feats.size()), d = mean.numel();
+  auto lens = torch::zeros({n}, torch::kLong);
+  int64_t t_max = 1;
+  for (int64_t i = 0; i < n; ++i) {
+    const int64_t t = std::min<int64_t>(feats[i].shape.at(0), kMaxMotionLength);
+    lens[i] = t;
+    t_max = std::max(t_max, t);
+  }
+  auto out = torch::zeros({n, t_max, d});
+  for (int64_t i = 0; i < n; ++i) {
+    const int64_t t = lens[i].item<int64_t>();
+    if (t == 0) continue;
+    auto x = to_tensor(feats[i]).narrow(0, 0, t);
+    out[i].narrow(0, 0, t).copy_((x - mean) / std);
+  }
+  return {out, lens};
+}
+
+}  // namespace
+
+T2MSource::T2MSource(std::string name, BipoTransformer model, std::shared_ptr<Tokenizer> tokenizer,
+                     std::shared_ptr<TextEncoder> text, motion::Normalizer eval_norm, SampleOptions opts)
+    : name_(std::move(name)), model_(std::move(model)), tokenizer_(std::move(tokenizer)), text_(std::move(text)),
+      opts_(opts) {
+  if (!model_ || !tokenizer_ || !text_) throw Error("t2m source: needs a transformer, a tokenizer and a text encoder");
+  check_vocabulary(*tokenizer_);
+  check_text(*text_, model_);
+  opts_.validate(model_->config());
+  std::tie(mean_, std_) = norm_tensors(eval_norm, *tokenizer_);
+}
+
+std::pair<torch::Tensor, torch::Tensor> T2MSource::generate(const EvalBatch& batch, int64_t /*sample*/) {
+  check_batch(batch, mean_.numel());
+  torch::NoGradGuard ng;
+  const auto clip = text_->encode(batch.captions);  // [B, clip_dim]
+  SampleOptions o = opts_;
+  o.seed = eval_call_seed(opts_.seed, n_calls_++);
+  const auto res = bipo::generate(model_, clip, o);
+  last_lengths_ = res.lengths.clone();
+  const int64_t n = res.tokens.size(0);
+  std::vector<motion::Array<int32_t>> toks;
+  toks.reserve(n);
+  for (int64_t i = 0; i < n; ++i)
+    toks.push_back(to_int32_array(cut_tokens(res.tokens[i], res.lengths[i].item<int64_t>())));
+  return pack(tokenizer_->detokenize(toks), mean_, std_);
+}
+
+ReconSource::ReconSource(std::string name, std::shared_ptr<Tokenizer> tokenizer, motion::Normalizer eval_norm)
+    : name_(std::move(name)), tokenizer_(std::move(tokenizer)) {
+  if (!tokenizer_) throw Error("recon source: needs a tokenizer");
+  std::tie(mean_, std_) = norm_tensors(eval_norm, *tokenizer_);
+}
+
+std::pair<torch::Tensor, torch::Tensor> ReconSource::generate(const EvalBatch& batch, int64_t /*sample*/) {
+  check_batch(batch, mean_.numel());
+  torch::NoGradGuard ng;
+  const int64_t n = batch.motions.size(0);
+  std::vector<motion::FloatArray> gt;
+  gt.reserve(n);
+  for (int64_t i = 0; i < n; ++i) gt.push_back(to_float_array(gt_motion(batch, i, mean_, std_)));
+  return pack(tokenizer_->detokenize(tokenizer_->tokenize(gt)), mean_, std_);
+}
+
+std::vector<KeptSegment> kept_segments(EditTask task, int64_t m, int64_t M, int frames_per_token) {
+  if (M < 2 || m != frames_per_token * M)
+    throw Error(fmt::format("edit task {}: needs m = {} * M frames with M >= 2 tokens, got m = {}, M = {}",
+                            edit_task_name(task), frames_per_token, m, M));
+  switch (task) {
+    case EditTask::kInpaint:
+      return {{0, m / 4, 0}, {m - m / 4, m, M - M / 4}};
+    case EditTask::kOutpaint:
+      return {{m / 4, m - m / 4, M / 4}};
+    case EditTask::kPrefix:
+      return {{0, m / 2, 0}};
+    case EditTask::kSuffix:
+      return {{m / 2, m, M - M / 2}};
+  }
+  throw Error("edit task: unknown task");
+}
+
+EditSource::EditSource(std::string name, EditTask task, BipoTransformer model, std::shared_ptr<Tokenizer> tokenizer,
+                       std::shared_ptr<TextEncoder> text, motion::Normalizer eval_norm, SampleOptions opts)
+    : name_(std::move(name)), task_(task), model_(std::move(model)), tokenizer_(std::move(tokenizer)),
+      text_(std::move(text)), opts_(opts) {
+  if (!model_ || !tokenizer_ || !text_)
+    throw Error("edit source: needs a transformer, a tokenizer and a text encoder");
+  check_vocabulary(*tokenizer_);
+  check_text(*text_, model_);
+  opts_.validate(model_->config());
+  std::tie(mean_, std_) = norm_tensors(eval_norm, *tokenizer_);
+}
+
+std::vector<EditRequest> EditSource::requests(const EvalBatch& batch) const {
+  check_batch(batch, mean_.numel());
+  torch::NoGradGuard ng;
+  const int64_t n = batch.motions.size(0), fpt = tokenizer_->frames_per_token();
+  const int64_t t_max = model_->config().max_tokens();
+  // All kept segments of the batch are tokenized in one batched call (grouped by length).
+  struct Slot {
+    int64_t item, token_begin;
+  };
+  std::vector<motion::FloatArray> segs;
+  std::vector<Slot> slots;
+  std::vector<int64_t> n_tokens(n);
+  for (int64_t i = 0; i < n; ++i) {
+    const auto gt = gt_motion(batch, i, mean_, std_);  // [m, D]
+    const int64_t M = gt.size(0) / fpt;
+    if (M > t_max)
+      throw Error(fmt::format("item '{}': {} frames are {} tokens but the transformer holds at most {}",
+                              i < static_cast<int64_t>(batch.names.size()) ? batch.names[i] : std::to_string(i),
+                              gt.size(0), M, t_max));
+    n_tokens[i] = M;
+    for (const auto& s : kept_segments(task_, M * fpt, M, static_cast<int>(fpt))) {
+      const int64_t len = s.frame_end - s.frame_begin;
+      if (len < fpt) continue;
+      segs.push_back(to_float_array(gt.narrow(0, s.frame_begin, len)));
+      slots.push_back({i, s.token_begin});
+    }
+  }
+  const auto codes = tokenizer_->tokenize(segs);
+  std::vector<torch::Tensor> tokens(n);
+  for (int64_t i = 0; i < n; ++i) tokens[i] = torch::full({kNumParts, n_tokens[i]}, -1, torch::kLong);
+  for (size_t j = 0; j < slots.size(); ++j) {
+    const auto c = to_tensor(codes[j]).to(torch::kLong);  // [6, len / fpt]
+    auto& t = tokens[slots[j].item];
+    const int64_t k = std::min<int64_t>(c.size(1), t.size(1) - slots[j].token_begin);
+    t.narrow(1, slots[j].token_begin, k).copy_(c.narrow(1, 0, k));
+  }
+  std::vector<EditRequest> reqs(n);
+  for (int64_t i = 0; i < n; ++i) {
+    const int64_t M = n_tokens[i];
+    const auto unknown = (tokens[i][0] < 0).contiguous();  // [M]
+    auto& r = reqs[i];
+    r.windows = task_windows(task_, M);
+    const auto* u = unknown.data_ptr<bool>();
+    for (int64_t p = 0; p < M; ++p)  // widen to every position no segment filled
+      if (u[p]) {
+        bool covered = false;
+        for (const auto& w : r.windows) covered = covered || (p >= w.begin && p < w.end);
+        if (!covered) r.windows.push_back({p, p + 1});
+      }
+    // The regenerated positions hold a placeholder code: edit_tokens masks them.
+    r.tokens = tokens[i].clamp_min(0);
+  }
+  return reqs;
+}
+
+std::pair<torch::Tensor, torch::Tensor> EditSource::generate(const EvalBatch& batch, int64_t /*sample*/) {
+  const auto reqs = requests(batch);
+  torch::NoGradGuard ng;
+  const int64_t n = static_cast<int64_t>(reqs.size());
+  const auto clip = text_->encode(batch.captions);  // [B, clip_dim]
+  SampleOptions o = opts_;
+  o.seed = eval_call_seed(opts_.seed, n_calls_++);
+  const auto edited = edit_tokens(model_, clip, reqs, o);
+  std::vector<motion::Array<int32_t>> toks;
+  toks.reserve(n);
+  for (const auto& t : edited) toks.push_back(to_int32_array(t));
+  return pack(tokenizer_->detokenize(toks), mean_, std_);
+}
+
+}  // namespace bipo
