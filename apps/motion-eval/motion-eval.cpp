@@ -140,6 +140,7 @@ int eval_main(int argc, char** argv) {
   std::unique_ptr<bipo::MotionSource> source;
   std::string extra;  // model, tokenizer and text encoder for the JSON header
   if (!real_only) {
+    bipo::keep_freed_memory();
     std::tie(source, extra) = make_source(task, model_path, tokenizer_path, text_encoder, norm, opt.seed);
     if (opt.mm && task != "t2m") {
       fmt::print(stderr, "motion-eval: MultiModality is for t2m only: off for task '{}'\n", task);
@@ -150,9 +151,9 @@ int eval_main(int argc, char** argv) {
   if (source) {
     const auto t1 = std::chrono::steady_clock::now();
     rows.push_back(bipo::evaluate_source(evaluator, *source, clips, norm, wv, opt));
-    fmt::print(stderr, "motion-eval: {}: {:.1f} s ({:.2f} s per repeat)\n", source->name(),
-               std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count(),
-               std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count() / opt.repeats);
+    const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+    fmt::print(stderr, "motion-eval: {}: {:.1f} s ({:.2f} s per repeat)\n", source->name(), sec,
+               sec / static_cast<double>(opt.repeats));
   }
   const std::string text =
       json ? bipo::format_table_json(rows, fmt::format(R"({{"split": "{}", "seed": {}, "task": "{}"{}}})",

@@ -50,7 +50,7 @@ void check_batch(const EvalBatch& b, int64_t d) {
       b.m_lens.size(0) != b.motions.size(0) || static_cast<int64_t>(b.captions.size()) != b.motions.size(0))
     throw Error(fmt::format("eval batch: expected motions [B, T, {}] with B lengths and B captions, got {} motions, "
                             "{} lengths, {} captions",
-                            d, b.motions.sizes(), b.m_lens.sizes(), b.captions.size()));
+                            d, shape_of(b.motions), shape_of(b.m_lens), b.captions.size()));
 }
 
 // The GT of item i: its first m_lens[i] frames, denormalized. [m, D]
