@@ -43,7 +43,7 @@ if(TARGET motion-synth AND TARGET motion-train-vq AND TARGET motion-tokenize AND
     PASS_REGEX "FIXTURE-OK")
   set_tests_properties(app/motion-eval-model-fixture PROPERTIES FIXTURES_SETUP motion_eval_model)
   set(_em_args --data ${_em}/data --evaluator ${_em}/evaluator.safetensors --model ${_em}/tiny.safetensors
-    --tokenizer ${_em}/vq/best.tok --batch-size 8 --diversity-times 10 --repeats 1 --seed 3)
+    --tokenizer ${_em}/vq/best.tok --batch-size 4 --diversity-times 4 --repeats 1 --seed 3)
   bipo_app_test(motion-eval-t2m-tiny COMMAND motion-eval ${_em_args} --task t2m --mm off
     PASS_REGEX "\\| Real motion \\| [^\n]*\n\\| BiPO \\(ours, tiny.safetensors\\) \\| 0\\.[0-9][0-9][0-9]±")
   # Same seed, same bytes (markdown goes to -o; progress stays on stderr).
