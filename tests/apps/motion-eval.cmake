@@ -42,13 +42,15 @@ if(TARGET motion-synth AND TARGET motion-train-vq AND TARGET motion-tokenize AND
     "rm -rf ${_em} && mkdir -p ${_em} && motion-synth --small -q -o ${_em}/data && motion-train-vq ${_em}/data -o ${_em}/vq --root-width 8 --width 8 --codes 512 --depth 1 --batch 4 --window 32 --warmup 1 --iters 2 --eval-every 2 --val-split test > /dev/null && motion-tokenize ${_em}/data --split train -m ${_em}/vq/best.tok -o ${_em}/train.tokens && motion-train-bipo ${_em}/train.tokens -o ${_em}/tiny.safetensors --cache-dir ${_em} --embed-dim 8 --layers 1 --heads 1 --iters 2 --batch 4 && motion-train-eval --data ${_em}/data --split train -o ${_em}/evaluator.safetensors --size small --word-dim 16 --decomp-iters 2 --match-iters 2 --decomp-batch 8 --batch-size 8 && echo FIXTURE-OK"
     PASS_REGEX "FIXTURE-OK")
   set_tests_properties(app/motion-eval-model-fixture PROPERTIES FIXTURES_SETUP motion_eval_model)
-  set(_em_args --data ${_em}/data --evaluator ${_em}/evaluator.safetensors --model ${_em}/tiny.safetensors
-    --tokenizer ${_em}/vq/best.tok --batch-size 4 --diversity-times 4 --repeats 1 --seed 3)
+  set(_em_base --data ${_em}/data --evaluator ${_em}/evaluator.safetensors --model ${_em}/tiny.safetensors
+    --batch-size 4 --diversity-times 4 --repeats 1 --seed 3)
+  set(_em_args ${_em_base} --tokenizer ${_em}/vq/best.tok)
+  string(REPLACE ";" " " _em_sh "${_em_args}")  # for sh -c strings
   bipo_app_test(motion-eval-t2m-tiny COMMAND motion-eval ${_em_args} --task t2m --mm off
     PASS_REGEX "\\| Real motion \\| [^\n]*\n\\| BiPO \\(ours, tiny.safetensors\\) \\| 0\\.[0-9][0-9][0-9]±")
   # Same seed, same bytes (markdown goes to -o; progress stays on stderr).
   bipo_app_test(motion-eval-t2m-deterministic COMMAND sh -c
-    "motion-eval ${_em_args} --mm off -o ${_em}/a.md 2>/dev/null && motion-eval ${_em_args} --mm off -o ${_em}/b.md 2>/dev/null && cmp ${_em}/a.md ${_em}/b.md && echo SAME"
+    "motion-eval ${_em_sh} --mm off -o ${_em}/a.md 2>/dev/null && motion-eval ${_em_sh} --mm off -o ${_em}/b.md 2>/dev/null && cmp ${_em}/a.md ${_em}/b.md && echo SAME"
     PASS_REGEX "SAME")
   bipo_app_test(motion-eval-t2m-progress COMMAND motion-eval ${_em_args} --mm off -o ${_em}/p.md
     PASS_REGEX "BiPO \\(ours, tiny.safetensors\\): repeat 1/1[^\n]*FID")
@@ -58,7 +60,7 @@ if(TARGET motion-synth AND TARGET motion-train-vq AND TARGET motion-tokenize AND
     PASS_REGEX "\\| BiPO tokenizer reconstruction \\([0-9a-f]+\\) \\| 0\\.[0-9]")
   bipo_app_test(motion-eval-inpaint-tiny COMMAND motion-eval ${_em_args} --task inpaint
     PASS_REGEX "\\| BiPO inpaint \\(ours, tiny.safetensors\\) \\| 0\\.[0-9]")
-  bipo_app_test(motion-eval-bad-tokenizer COMMAND motion-eval ${_em_args} --tokenizer ${_em}/nope.tok
+  bipo_app_test(motion-eval-bad-tokenizer COMMAND motion-eval ${_em_base} --tokenizer ${_em}/nope.tok
     PASS_REGEX "motion-eval: error: .*nope.tok")
   foreach(t t2m-tiny t2m-deterministic t2m-progress t2m-json recon-tiny inpaint-tiny bad-tokenizer)
     set_tests_properties(app/motion-eval-${t} PROPERTIES FIXTURES_REQUIRED motion_eval_model)

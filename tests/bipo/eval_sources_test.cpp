@@ -47,7 +47,14 @@ std::shared_ptr<Tokenizer> tiny_tokenizer() {
   c.down_t = 2;
   c.depth = 1;
   torch::manual_seed(3);
-  return std::make_shared<Tokenizer>(c, unit_norm());
+  auto tok = std::make_shared<Tokenizer>(c, unit_norm());
+  // A fresh quantizer's codebook is zero until training initializes it: draw one, so that codes
+  // differ and decode differently.
+  torch::NoGradGuard ng;
+  for (auto& b : tok->net()->named_buffers())
+    if (b.key().find("codebook") != std::string::npos) b.value().normal_();
+  tok->update_hash();
+  return tok;
 }
 
 BipoTransformer tiny_transformer() {
