@@ -29,9 +29,9 @@ namespace bipo {
 // evaluation with the same seed is the same bytes and every batch and sample draws differently.
 uint64_t eval_call_seed(uint64_t seed, uint64_t call);
 
-// Checks shared by the sources: eval_norm has the tokenizer's feature dim and a positive std,
-// every part has kNumCodes codes (the transformer's vocabulary), the text encoder's dim is the
-// transformer's clip_dim. Throws bipo::Error naming the mismatch.
+// The constructors throw bipo::Error naming the mismatch unless eval_norm has the tokenizer's
+// feature dim and a positive std, every tokenizer part has kNumCodes codes (the transformer's
+// vocabulary) and the text encoder's dim is the transformer's clip_dim. Sources run on the CPU.
 
 // T2M (Table 1): captions -> text encoder -> bipo::generate (one call for the whole batch) ->
 // tokens cut at the decoded length (L = 0: the official single token 1) -> detokenize.
