@@ -1,6 +1,6 @@
 // Generation and editing timings of the BiPO transformer with random weights.
 //
-//   bench_generate_torch [--config paper|small] [--batch B] [--threads N] [--passes K]
+//   bench_generate_torch [--config paper|small|default] [--batch B] [--threads N] [--passes K]
 //                        [--steps S] [--repeat R] [--default-malloc] [--gemm]
 //
 // Reports ms per batch and per motion for: the AR phase with the KV cache, the AR phase
@@ -74,8 +74,12 @@ int main(int argc, char** argv) {
     cfg.embed_dim = 64;
     cfg.num_layers = 4;
     cfg.n_head = 4;
+  } else if (config == "default") {  // the shipped models/bipo.safetensors
+    cfg.embed_dim = 64;
+    cfg.num_layers = 2;
+    cfg.n_head = 4;
   } else if (config != "paper") {
-    std::fprintf(stderr, "bench_generate_torch: --config must be paper or small\n");
+    std::fprintf(stderr, "bench_generate_torch: --config must be paper, small or default\n");
     return 2;
   }
   torch::manual_seed(1);

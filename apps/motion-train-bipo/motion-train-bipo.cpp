@@ -137,7 +137,9 @@ int main(int argc, char** argv) {
     cli->add_option("--text-encoder", encoder, "Text encoder: builtin, builtin:PATH, clip:PATH, clip-state:PATH");
     cli->add_option("--cache-dir", cache_dir, "Folder of the token and caption caches (default: the run folder)");
     cli->add_option("--run", run_dir, "Run folder (default: <output>.run)");
-    cli->add_flag("--resume", resume, "Continue exactly from <run>/last.safetensors + last.state");
+    cli->add_flag("--resume", resume,
+                  "Continue exactly from <run>/last.safetensors + last.state with the recorded recipe (--iters may "
+                  "raise the total)");
     cli->add_option("--val", val_in, "Validation records (default: the input folder's --val-split)");
     cli->add_option("--val-split", val_split, "Validation split of a dataset-folder input ('' = none)");
     cli->add_option("--val-items", val_items, "Validation clips (the first N)")->check(app::positive());
@@ -180,6 +182,8 @@ int main(int argc, char** argv) {
         throw bipo::Error(fmt::format("--resume: '{}' or '{}' is missing", last, state));
       resumed_meta = bipo::read_safetensors(last).metadata;
       recipe = nlohmann::json::parse(resumed_meta.at("train"));
+      // --iters may extend a finished run; everything else is the recorded recipe.
+      if (cli->count("--iters")) recipe["iters"] = iters;
       iters = recipe.at("iters"), batch = recipe.at("batch"), o.seed = recipe.at("seed");
       t.lr = recipe.at("lr"), t.gamma = recipe.at("gamma"), t.weight_decay = recipe.at("weight_decay");
       t.milestones = recipe.at("milestones").get<std::vector<int64_t>>();
@@ -334,8 +338,8 @@ int main(int argc, char** argv) {
       if (it % log_every == 0 || eval) {
         const auto row = fmt::format("{},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g}\n", it, s.lr, s.loss, s.loss_ar,
                                      s.loss_bi, v.loss, v.loss_ar, v.loss_bi);
-        log << row;
-        if (extra_log.is_open()) extra_log << row;
+        log << row << std::flush;  // a live log: tail -f works
+        if (extra_log.is_open()) extra_log << row << std::flush;
         curve.push_back({static_cast<double>(it), run_loss / run_n, s.loss_ar, v.loss});
         const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         const double ips = (it - it0) / std::max(secs, 1e-9);

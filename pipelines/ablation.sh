@@ -1,0 +1,79 @@
+#!/usr/bin/env bash
+# The paper's ablation on the synthetic dataset: four BiPO transformers trained with the same
+# budget on the shipped tokenizer and text encoder, then evaluated by motion-eval with the shipped
+# evaluator on the test split:
+#   baseline   part-based, unidirectional only     --no-bidirectional --no-occlusion
+#   +BA        bidirectional pass                  --no-occlusion
+#   +PO        Partial Occlusion                   --no-bidirectional
+#   +BA +PO    both (the shipped models/bipo.safetensors is this run)
+#
+#   pipelines/ablation.sh [WORK_DIR] [MODELS_DIR] [RUN...]
+#
+# RUN names (baseline ba po ba_po) train only those runs and skip the evaluation; the ba_po run
+# writes MODELS_DIR/bipo.safetensors (its run folder is WORK_DIR/bipo_ba_po/).
+# WORK_DIR (default work/default, as train_default.sh) must hold the synthetic dataset; the runs go
+# to WORK_DIR/bipo_<name>/ and the table to WORK_DIR/ablation.md (markdown) and .json.
+# Environment: BIPO_BUILD, BIPO_ITERS 1200, BIPO_BATCH 32, BIPO_DIM 64, BIPO_LAYERS 2,
+# BIPO_HEADS 4 (as train_default.sh), JOBS 2 (runs trained at once, 1 torch thread each),
+# REPEATS 5 (motion-eval repeats), MM on|off (MultiModality, default on).
+set -euo pipefail
+
+here=$(cd "$(dirname "$0")/.." && pwd)
+build=${BIPO_BUILD:-$here/build}
+work=${1:-$here/work/default}
+models=${2:-$here/models}
+bin=$build/bin
+data=$work/synthetic
+export BIPO_MODELS_DIR=$models
+[ -f "$data/train.txt" ] || { echo "ablation.sh: error: no dataset in $data (run pipelines/train_default.sh first)" >&2; exit 1; }
+needed=(tokenizer.tok builtin_text.safetensors)
+[ $# -gt 2 ] || needed+=(evaluator.safetensors)
+for f in "${needed[@]}"; do
+  [ -f "$models/$f" ] || { echo "ablation.sh: error: $models/$f is missing (run pipelines/train_default.sh first)" >&2; exit 1; }
+done
+
+names=(baseline ba po ba_po)
+flags=("--no-bidirectional --no-occlusion" "--no-occlusion" "--no-bidirectional" "")
+declare -A flag_of
+for k in "${!names[@]}"; do flag_of[${names[$k]}]=${flags[$k]}; done
+output_of() { if [ "$1" = ba_po ]; then echo "$models/bipo.safetensors"; else echo "$work/bipo_$1/model.safetensors"; fi; }
+only=("${@:3}")
+
+train() {  # name flags...
+  local name=$1; shift
+  local out
+  out=$(output_of "$name")
+  [ -f "$out" ] && return 0
+  mkdir -p "$work/bipo_$name"
+  "$bin/motion-train-bipo" "$data" --split train --tokenizer "$models/tokenizer.tok" --text-encoder builtin \
+    -o "$out" --run "$work/bipo_$name" --cache-dir "$work/cache" \
+    --embed-dim "${BIPO_DIM:-64}" --layers "${BIPO_LAYERS:-2}" --heads "${BIPO_HEADS:-4}" \
+    --iters "${BIPO_ITERS:-1200}" --batch "${BIPO_BATCH:-32}" --lr 1e-3 --milestones 900 --gamma 0.2 \
+    --save-every 500 --eval-every 500 --val-items 150 --threads 1 --seed 1 --log-level warn "$@" \
+    > "$work/bipo_$name/train.log" 2>&1
+  echo "ablation.sh: trained $name" >&2
+}
+
+# The caption cache is shared: encode it once before the parallel runs.
+jobs=${JOBS:-2}
+runs=("${names[@]}")
+[ ${#only[@]} -gt 0 ] && runs=("${only[@]}")
+i=0
+for name in "${runs[@]}"; do
+  [ -n "${flag_of[$name]+x}" ] || { echo "ablation.sh: error: unknown run '$name' (expected ${names[*]})" >&2; exit 1; }
+  # shellcheck disable=SC2086
+  train "$name" ${flag_of[$name]} &
+  i=$((i + 1))
+  if [ "$i" -ge "$jobs" ]; then wait -n; i=$((i - 1)); fi
+done
+wait
+[ ${#only[@]} -gt 0 ] && exit 0
+
+for name in "${names[@]}"; do
+  "$bin/motion-eval" --data "$data" --split test --model "$(output_of "$name")" \
+    --tokenizer "$models/tokenizer.tok" --evaluator "$models/evaluator.safetensors" \
+    --repeats "${REPEATS:-5}" --mm "${MM:-on}" --seed 123 --json -o "$work/eval_$name.json" \
+    2> "$work/eval_$name.log"
+  echo "ablation.sh: evaluated $name" >&2
+done
+echo "ablation.sh: results in $work/eval_*.json" >&2

@@ -1,0 +1,64 @@
+#!/usr/bin/env bash
+# Trains the whole default stack that ships under models/ from nothing, with the project's own
+# tools, on 2 CPU cores:
+#   1. the synthetic dataset                 (motion-synth, seconds)
+#   2. the built-in text encoder             (motion-train-text -> models/builtin_text.safetensors)
+#   3. the part VQ-VAE tokenizer             (motion-train-vq   -> models/tokenizer.tok)
+#   4. the T2M-style evaluator               (motion-train-eval -> models/evaluator.safetensors)
+#   5. the BiPO transformer (+BA +PO)        (motion-train-bipo -> models/bipo.safetensors)
+# Step 5 is the "+BA +PO" row of pipelines/ablation.sh, which trains the other three rows with
+# the same budget and writes docs/ablation.md.
+#
+#   pipelines/train_default.sh [WORK_DIR] [MODELS_DIR]
+#
+#   WORK_DIR    run folders, logs and the dataset (default: work/default)
+#   MODELS_DIR  where the four weight files go (default: models/)
+#
+# Environment (the defaults are what made the shipped files):
+#   BIPO_BUILD    CMake build folder with bin/ (default: build)
+#   TEXT_EPOCHS   20      VQ_ITERS 1700 (+300 warm-up)    EVAL_ITERS 1000
+#   BIPO_ITERS    1200    BIPO_BATCH 32    BIPO_DIM 64    BIPO_LAYERS 2    BIPO_HEADS 4
+#   THREADS       2 (torch threads per job)
+# Each step is skipped when its output exists; delete the file to redo it.
+set -euo pipefail
+
+here=$(cd "$(dirname "$0")/.." && pwd)
+build=${BIPO_BUILD:-$here/build}
+work=${1:-$here/work/default}
+models=${2:-$here/models}
+bin=$build/bin
+threads=${THREADS:-2}
+mkdir -p "$work" "$models"
+# The model records the text encoder as "builtin" (the models/ default), not as a path.
+export BIPO_MODELS_DIR=$models
+
+for tool in motion-synth motion-train-text motion-train-vq motion-train-eval motion-train-bipo; do
+  [ -x "$bin/$tool" ] || { echo "train_default.sh: error: $bin/$tool is missing (ninja -C $build)" >&2; exit 1; }
+done
+
+data=$work/synthetic
+if [ ! -f "$data/train.txt" ]; then
+  BIPO_BUILD=$build "$here/pipelines/build_synthetic.sh" "$data"
+fi
+
+if [ ! -f "$models/builtin_text.safetensors" ]; then
+  "$bin/motion-train-text" --data "$data" -o "$models/builtin_text.safetensors" \
+    --epochs "${TEXT_EPOCHS:-20}" --seed 0 --threads 1
+fi
+
+if [ ! -f "$models/tokenizer.tok" ]; then
+  "$bin/motion-train-vq" "$data" -o "$work/vq" --root-width 32 --width 64 --batch 64 \
+    --warmup 300 --iters "${VQ_ITERS:-1700}" --milestones 3000 --eval-every 500 --val-clips 150 \
+    --threads "$threads" --seed 1
+  cp "$work/vq/best.tok" "$models/tokenizer.tok"
+fi
+
+if [ ! -f "$models/evaluator.safetensors" ]; then
+  OMP_NUM_THREADS=$threads "$bin/motion-train-eval" --data "$data" -o "$models/evaluator.safetensors" \
+    --size small --seed 123 --decomp-iters "${EVAL_ITERS:-1000}" --match-iters "${EVAL_ITERS:-1000}"
+fi
+
+# The +BA +PO run of the ablation (same flags, one torch thread, run folder $work/bipo_ba_po).
+BIPO_BUILD=$build "$here/pipelines/ablation.sh" "$work" "$models" ba_po
+ls -la "$models" >&2
+echo "train_default.sh: the default stack is in $models" >&2
