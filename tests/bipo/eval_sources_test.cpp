@@ -70,21 +70,6 @@ BipoTransformer tiny_transformer() {
   return m;
 }
 
-Evaluator tiny_evaluator() {
-  EvaluatorConfig c;
-  c.dim_pose = kFeat;
-  c.dim_word = 4;
-  c.dim_text_hidden = 8;
-  c.dim_coemb_hidden = 6;
-  c.dim_movement_enc_hidden = 8;
-  c.dim_movement_latent = 8;
-  c.dim_motion_hidden = 10;
-  torch::manual_seed(7);
-  Evaluator ev(c);
-  ev->eval();
-  return ev;
-}
-
 struct Fixture {
   std::string dir;
   std::vector<EvalClip> clips;
@@ -213,7 +198,7 @@ TEST_CASE("recon source reconstructs the GT crops with their lengths", "[eval_so
 
 TEST_CASE("recon of a tokenizer gives finite metrics through the protocol", "[eval_sources]") {
   Fixture fx;
-  auto ev = tiny_evaluator();
+  auto ev = tiny_evaluator(kFeat);
   ReconSource src("BiPO tokenizer reconstruction", tiny_tokenizer(), fx.norm);
   fx.opt.mm = false;
   const auto row = evaluate_source(ev, src, fx.clips, fx.norm, fx.wv, fx.opt);
@@ -230,7 +215,7 @@ TEST_CASE("recon of a tokenizer gives finite metrics through the protocol", "[ev
 
 TEST_CASE("t2m through the protocol with MultiModality", "[eval_sources]") {
   Fixture fx;
-  auto ev = tiny_evaluator();
+  auto ev = tiny_evaluator(kFeat);
   SampleOptions so;
   so.seed = 1;
   T2MSource src("BiPO (ours, tiny)", tiny_transformer(), tiny_tokenizer(), std::make_shared<HashText>(), fx.norm, so);

@@ -8,12 +8,29 @@
 #include <fstream>
 #include <string>
 
+#include "bipo/evaluator.h"
 #include "motion/npy.h"
 #include "test_data.h"
 
 namespace {
 
 constexpr int64_t kDim = 12;
+
+// A tiny T2M evaluator with random (seeded) weights over `dim_pose`-wide features.
+inline bipo::Evaluator tiny_evaluator(int64_t dim_pose = kDim) {
+  bipo::EvaluatorConfig c;
+  c.dim_pose = dim_pose;
+  c.dim_word = 4;
+  c.dim_text_hidden = 8;
+  c.dim_coemb_hidden = 6;
+  c.dim_movement_enc_hidden = 8;
+  c.dim_movement_latent = 8;
+  c.dim_motion_hidden = 10;
+  torch::manual_seed(7);
+  bipo::Evaluator ev(c);
+  ev->eval();
+  return ev;
+}
 
 inline std::string wv_dir() { return bipo_test::source_dir() + "/tests/data/word_vectors"; }
 

@@ -19,21 +19,6 @@ using Catch::Matchers::Contains;
 
 namespace {
 
-Evaluator tiny_evaluator() {
-  EvaluatorConfig c;
-  c.dim_pose = kDim;
-  c.dim_word = 4;
-  c.dim_text_hidden = 8;
-  c.dim_coemb_hidden = 6;
-  c.dim_movement_enc_hidden = 8;
-  c.dim_movement_latent = 8;
-  c.dim_motion_hidden = 10;
-  torch::manual_seed(7);
-  Evaluator ev(c);
-  ev->eval();
-  return ev;
-}
-
 motion::Normalizer norm_of(const std::string& dir) {
   motion::Normalizer n;
   n.mean = motion::read_npy_f32(dir + "/Mean.npy");
