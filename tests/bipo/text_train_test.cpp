@@ -1,4 +1,5 @@
 #include "bipo_train/text_train.h"
+#include <unistd.h>
 
 #include <catch2/catch.hpp>
 #include <cstdlib>
@@ -10,6 +11,7 @@
 
 #include "bipo/error.h"
 #include "bipo/text_encoder.h"
+#include "motion/synthetic.h"
 #include "test_data.h"
 
 using namespace bipo;
@@ -112,13 +114,30 @@ TEST_CASE("builtin text training is deterministic and validates options", "[text
   CHECK_THROWS_WITH(train_builtin_text({}, tiny_options()), Catch::Contains("at least 2"));
 }
 
-// Needs the synthetic dataset (motion-synth output, HumanML3D layout with texts/) and the shipped
-// weights; set BIPO_SYNTH_DATASET or put it at <test data>/synth.
+// Held-out synthetic motions: $BIPO_SYNTH_DATASET's test split when set, else a fresh synthetic
+// dataset drawn with another seed than the shipped weights' training data (seed 0), so that
+// every motion and caption draw is new to the encoder.
 TEST_CASE("shipped builtin encoder retrieves held-out synthetic motions", "[text_train][synth]") {
   const char* env = std::getenv("BIPO_SYNTH_DATASET");
-  const std::string root = env && *env ? env : bipo_test::data_path("synth");
-  if (!std::filesystem::exists(root + "/texts"))
-    bipo_test::skip("no synthetic dataset with texts/ at " + root);
+  std::string root = env && *env ? env : "";
+  if (root.empty()) {
+    root = (std::filesystem::temp_directory_path() / ("bipo_text_retrieval_" + std::to_string(::getpid()))).string();
+    std::filesystem::remove_all(root);
+    motion::synth::SynthOptions so;
+    so.out_dir = root;
+    so.n_clips = 260;  // 10 of each family
+    so.seed = 4242;
+    so.train_fraction = 0.05;
+    so.val_fraction = 0.05;
+    so.write_h5 = false;
+    motion::synth::build_dataset(so);
+  }
+  struct Cleanup {
+    std::string dir;
+    bool own;
+    ~Cleanup() { if (own) std::filesystem::remove_all(dir); }
+  } cleanup{root, !(env && *env)};
+  REQUIRE(std::filesystem::exists(root + "/texts"));
   const auto weights_path = default_builtin_text_path();
   if (!std::filesystem::exists(weights_path))
     bipo_test::skip("no builtin weights at " + weights_path);
