@@ -23,9 +23,11 @@ std::string file_name(const std::string& p) { return std::filesystem::path(p).fi
 // The method under evaluation and its JSON header fields (', "model": ...').
 std::pair<std::unique_ptr<bipo::MotionSource>, std::string> make_source(
     const std::string& task, const std::string& model_path, const std::string& tokenizer_path,
-    std::string text_spec, const motion::Normalizer& norm, uint64_t seed) {
+    std::string text_spec, const motion::Normalizer& norm, uint64_t seed, bool refine) {
   bipo::SampleOptions so;  // the protocol: categorical, temperature 1, no top-k, refinement on
   so.seed = seed;
+  so.refine = refine;
+  const std::string how = refine ? "" : ", no refinement";
   if (task == "recon") {
     std::shared_ptr<bipo::Tokenizer> tok;
     if (tokenizer_path.empty() && !model_path.empty())
@@ -49,11 +51,11 @@ std::pair<std::unique_ptr<bipo::MotionSource>, std::string> make_source(
                                         nlohmann::json(mname).dump(), model.tokenizer->hash(),
                                         nlohmann::json(text->name()).dump());
   if (task == "t2m")
-    return {std::make_unique<bipo::T2MSource>(fmt::format("BiPO (ours, {})", mname), model.transformer,
+    return {std::make_unique<bipo::T2MSource>(fmt::format("BiPO (ours, {}{})", mname, how), model.transformer,
                                               model.tokenizer, text, norm, so),
             extra};
   const auto t = bipo::parse_edit_task(task);
-  return {std::make_unique<bipo::EditSource>(fmt::format("BiPO {} (ours, {})", task, mname), t,
+  return {std::make_unique<bipo::EditSource>(fmt::format("BiPO {} (ours, {}{})", task, mname, how), t,
                                              model.transformer, model.tokenizer, text, norm, so),
           extra};
 }
@@ -65,7 +67,7 @@ int eval_main(int argc, char** argv) {
                "motion-eval"};
   std::string data, evaluator_path, glove, glove_prefix = "our_vab", mean_path, std_path;
   std::string output = "-", task = "t2m", model_path, tokenizer_path, text_encoder, mm = "on";
-  bool json = false, real_only = false;
+  bool json = false, real_only = false, no_refine = false;
   bipo::EvalOptions opt;
   cli.add_option("--data", data, "Dataset folder (HumanML3D layout: <split>.txt, new_joint_vecs/, texts/)")
       ->required();
@@ -103,6 +105,8 @@ int eval_main(int argc, char** argv) {
   int threads = 0;
   cli.add_option("--threads", threads, "Torch intra-op threads (0: torch's default)");
   cli.add_flag("--real-only", real_only, "Only the 'Real motion' row");
+  cli.add_flag("--no-refine", no_refine,
+               "Generate with the AR phase only (no bidirectional refinement), e.g. for models trained without BA");
   cli.add_flag("--json", json, "JSON instead of a markdown table");
   cli.add_option("-o,--output", output, "Output file ('-' = stdout)")->capture_default_str();
   try {
@@ -141,7 +145,7 @@ int eval_main(int argc, char** argv) {
   std::string extra;  // model, tokenizer and text encoder for the JSON header
   if (!real_only) {
     bipo::keep_freed_memory();
-    std::tie(source, extra) = make_source(task, model_path, tokenizer_path, text_encoder, norm, opt.seed);
+    std::tie(source, extra) = make_source(task, model_path, tokenizer_path, text_encoder, norm, opt.seed, !no_refine);
     if (opt.mm && task != "t2m") {
       fmt::print(stderr, "motion-eval: MultiModality is for t2m only: off for task '{}'\n", task);
       opt.mm = false;
