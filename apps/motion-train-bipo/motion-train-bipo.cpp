@@ -24,6 +24,7 @@
 #include "bipo_train/vq_trainer.h"
 #include "common/app.h"
 #include "common/args.h"
+#include "common/progress.h"
 #include "common/record_io.h"
 #include "motion/io.h"
 #include "motion/record.h"
@@ -341,13 +342,13 @@ int main(int argc, char** argv) {
         log << row << std::flush;  // a live log: tail -f works
         if (extra_log.is_open()) extra_log << row << std::flush;
         curve.push_back({static_cast<double>(it), run_loss / run_n, s.loss_ar, v.loss});
+        // The shared bar (common/progress.h); elapsed is scaled so that the rate counts this
+        // process's iterations only (after a resume).
         const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        const double ips = (it - it0) / std::max(secs, 1e-9);
-        const int64_t eta = static_cast<int64_t>((iters - it) / std::max(ips, 1e-9));
-        const int filled = static_cast<int>(20.0 * it / iters);
-        const auto line = fmt::format("[{:<20}] {}/{} loss {:.4f} (ar {:.4f} bi {:.4f}) lr {:.2g} {:.2f} it/s ETA {}m{:02d}s",
-                                      std::string(filled, '#'), it, iters, run_loss / run_n, s.loss_ar, s.loss_bi, s.lr,
-                                      ips, eta / 60, eta % 60);
+        const double elapsed = secs * it / std::max<int64_t>(it - it0, 1);
+        const auto line = fmt::format("{}  loss {:.4f} (ar {:.4f} bi {:.4f}) lr {:.2g}",
+                                      app::Progress::format_line("training", it, iters, elapsed, "it", 20),
+                                      run_loss / run_n, s.loss_ar, s.loss_bi, s.lr);
         if (tty) fmt::print(stderr, "\r{} ", line);
         else app::info("{}", line);
         run_loss = 0, run_n = 0;
@@ -376,9 +377,8 @@ int main(int argc, char** argv) {
     if (fs::exists(best_path) && !val_batches.empty()) {
       auto best_model = bipo::load_transformer(best_path);
       auto m = bipo::read_safetensors(best_path).metadata;
-      const auto fresh = metadata(o.output, NAN);
-      for (const char* k : {"tokenizer_file"})
-        if (fresh.count(k)) m[k] = fresh.at(k);
+      const auto fresh = metadata(o.output, NAN);  // the tokenizer path relative to -o
+      if (fresh.count("tokenizer_file")) m["tokenizer_file"] = fresh.at("tokenizer_file");
       bipo::save_transformer(o.output, best_model, m);
       app::info("wrote '{}' (best validation loss {:.4f}; last: '{}')", o.output, best, last);
     } else {
