@@ -249,6 +249,15 @@ TEST_CASE("clip_from_record takes joints and features and rejects the rest", "[r
   CHECK(c.edits[0].begin == 2);
   CHECK(c.edits[0].end == 5);
   CHECK(c.edits[0].parts == std::vector<std::string>{"R_Arm"});
+  r.meta["editor"] = {{"model", "m"}, {"seed", 1}, {"caption", "a person claps"}};
+  CHECK(motion::clip_from_record(r).caption == "a person walks / edit: a person claps");
+  r.meta["editor"]["caption"] = "a person walks";
+  CHECK(motion::clip_from_record(r).caption == "a person walks");
+  r.captions.clear();
+  r.meta["editor"]["caption"] = "a person claps";
+  CHECK(motion::clip_from_record(r).caption == "edit: a person claps");
+  r.captions = {"a person walks", "someone strolls"};
+  r.meta.erase("editor");
 
   r.payload = motion::make_npy(FloatArray({6, 21, 2}));
   CHECK_THROWS_WITH(motion::clip_from_record(r),

@@ -365,6 +365,16 @@ RenderClip clip_from_record(const Record& r, const std::string& what_in) {
   RenderClip clip;
   clip.name = r.name;
   if (!r.captions.empty()) clip.caption = r.captions.front();
+  // An edited record keeps its source's captions; the edit's own prompt is in meta.editor.
+  if (r.meta.is_object() && r.meta.contains("editor") && r.meta["editor"].is_object()) {
+    const auto& ed = r.meta["editor"];
+    if (ed.contains("caption") && ed["caption"].is_string()) {
+      const std::string edit = ed["caption"].get<std::string>();
+      if (!edit.empty() && edit != clip.caption)
+        clip.caption = clip.caption.empty() ? fmt::format("edit: {}", edit)
+                                            : fmt::format("{} / edit: {}", clip.caption, edit);
+    }
+  }
   try {
     clip.edits = record_edits(r);
   } catch (const std::exception& e) {
