@@ -84,8 +84,13 @@ int eval_main(int argc, char** argv) {
   cli.add_option("--std", std_path, "Normalization std (default: <data>/Std.npy)");
   cli.add_option("--repeats", opt.repeats, "Repeats of the whole evaluation")->capture_default_str()
       ->check(CLI::PositiveNumber);
-  cli.add_option("--mm", mm, "MultiModality on or off")->check(CLI::IsMember({"on", "off"}))
+  cli.add_option("--mm", mm, "MultiModality on or off. On, the first --mm-repeats repeats generate "
+                 "30 motions per test prompt (the protocol), so each costs about 30 plain repeats")
+      ->check(CLI::IsMember({"on", "off"}))
       ->capture_default_str();
+  cli.add_option("--mm-repeats", opt.mm_repeats, "Repeats that compute MultiModality (the protocol: 5; "
+                 "capped by --repeats)")
+      ->capture_default_str()->check(CLI::PositiveNumber);
   cli.add_option("--seed", opt.seed, "Seed of the loader, the index draws and the sampling")->capture_default_str();
   cli.add_option("--diversity-times", opt.diversity_times,
                  "Diversity pairs (0: the protocol's 300, or 100 when N <= 300)")->capture_default_str();
