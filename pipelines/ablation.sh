@@ -12,10 +12,13 @@
 # RUN names (baseline ba po ba_po) train only those runs and skip the evaluation; the ba_po run
 # writes MODELS_DIR/bipo.safetensors (its run folder is WORK_DIR/bipo_ba_po/).
 # WORK_DIR (default work/default, as train_default.sh) must hold the synthetic dataset; the runs go
-# to WORK_DIR/bipo_<name>/ and the table to WORK_DIR/ablation.md (markdown) and .json.
+# to WORK_DIR/bipo_<name>/, each run's two evaluations (AR only, AR + refinement) to
+# WORK_DIR/eval_<name>_{ar,refine}.md and the whole table to WORK_DIR/ablation.md.
 # Environment: BIPO_BUILD, BIPO_ITERS 1200, BIPO_BATCH 32, BIPO_DIM 64, BIPO_LAYERS 2,
-# BIPO_HEADS 4 (as train_default.sh), JOBS 2 (runs trained at once, 1 torch thread each),
-# REPEATS 5 (motion-eval repeats), MM on|off (MultiModality, default on).
+# BIPO_HEADS 4 (as train_default.sh), JOBS 2 (runs trained or evaluated at once, one core each),
+# REPEATS 20 (motion-eval repeats, the protocol's), MM on|off (MultiModality, default off: at the
+# default size one plain repeat takes ~30 s on a core, and --mm on adds ~70 min per evaluation),
+# EVAL_ARGS (more motion-eval flags, e.g. "--batch-size 8" for a dataset of few test clips).
 set -euo pipefail
 
 here=$(cd "$(dirname "$0")/.." && pwd)
@@ -69,11 +72,33 @@ done
 wait
 [ ${#only[@]} -gt 0 ] && exit 0
 
-for name in "${names[@]}"; do
-  "$bin/motion-eval" --data "$data" --split test --model "$(output_of "$name")" \
-    --tokenizer "$models/tokenizer.tok" --evaluator "$models/evaluator.safetensors" \
-    --repeats "${REPEATS:-5}" --mm "${MM:-on}" --seed 123 --json -o "$work/eval_$name.json" \
-    2> "$work/eval_$name.log"
-  echo "ablation.sh: evaluated $name" >&2
+# Each run is evaluated twice: AR only (--no-refine) and AR + refinement (the paper's decoding).
+# JOBS evaluations at once, each on one core (torch and OpenBLAS one thread each).
+declare -A label_of=([baseline]="baseline (part-based, unidirectional)" [ba]="+ BA" [po]="+ PO" [ba_po]="+ BA + PO")
+evaluate() {  # name decoding(ar|refine)
+  local name=$1 dec=$2 extra=() what="AR + refinement"
+  [ "$dec" = ar ] && extra=(--no-refine) && what="AR only"
+  OPENBLAS_NUM_THREADS=1 "$bin/motion-eval" --data "$data" --split test --model "$(output_of "$name")" \
+    --tokenizer "$models/tokenizer.tok" --evaluator "$models/evaluator.safetensors" --threads 1 \
+    --repeats "${REPEATS:-20}" --mm "${MM:-off}" --seed 123 "${extra[@]}" \
+    ${EVAL_ARGS:-} --label "${label_of[$name]}, $what" -o "$work/eval_${name}_$dec.md" 2> "$work/eval_${name}_$dec.log"
+  echo "ablation.sh: evaluated $name ($what)" >&2
+}
+i=0
+for dec in ar refine; do
+  for name in "${names[@]}"; do
+    evaluate "$name" "$dec" &
+    i=$((i + 1))
+    if [ "$i" -ge "$jobs" ]; then wait -n; i=$((i - 1)); fi
+  done
 done
-echo "ablation.sh: results in $work/eval_*.json" >&2
+wait
+# One table: the header and the Real motion row of the first file, then every method row.
+{
+  head -n 3 "$work/eval_baseline_ar.md"
+  for dec in ar refine; do
+    for name in "${names[@]}"; do sed -n '4,$p' "$work/eval_${name}_$dec.md"; done
+  done
+} > "$work/ablation.md.tmp"
+mv "$work/ablation.md.tmp" "$work/ablation.md"
+echo "ablation.sh: table in $work/ablation.md (per-run logs: $work/eval_*.log)" >&2

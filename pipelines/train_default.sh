@@ -7,7 +7,7 @@
 #   4. the T2M-style evaluator               (motion-train-eval -> models/evaluator.safetensors)
 #   5. the BiPO transformer (+BA +PO)        (motion-train-bipo -> models/bipo.safetensors)
 # Step 5 is the "+BA +PO" row of pipelines/ablation.sh, which trains the other three rows with
-# the same budget and writes docs/ablation.md.
+# the same budget, evaluates all four and writes WORK_DIR/ablation.md (docs/default-model.md).
 #
 #   pipelines/train_default.sh [WORK_DIR] [MODELS_DIR]
 #

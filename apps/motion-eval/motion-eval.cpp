@@ -20,6 +20,21 @@ namespace {
 
 std::string file_name(const std::string& p) { return std::filesystem::path(p).filename().string(); }
 
+// A source under another row name (--label).
+class LabeledSource : public bipo::MotionSource {
+ public:
+  LabeledSource(std::string label, std::unique_ptr<bipo::MotionSource> inner)
+      : label_(std::move(label)), inner_(std::move(inner)) {}
+  std::string name() const override { return label_; }
+  std::pair<torch::Tensor, torch::Tensor> generate(const bipo::EvalBatch& batch, int64_t sample) override {
+    return inner_->generate(batch, sample);
+  }
+
+ private:
+  std::string label_;
+  std::unique_ptr<bipo::MotionSource> inner_;
+};
+
 // The method under evaluation and its JSON header fields (', "model": ...').
 std::pair<std::unique_ptr<bipo::MotionSource>, std::string> make_source(
     const std::string& task, const std::string& model_path, const std::string& tokenizer_path,
@@ -66,7 +81,7 @@ int eval_main(int argc, char** argv) {
                "repeats). Progress goes to stderr.",
                "motion-eval"};
   std::string data, evaluator_path, glove, glove_prefix = "our_vab", mean_path, std_path;
-  std::string output = "-", task = "t2m", model_path, tokenizer_path, text_encoder, mm = "on";
+  std::string output = "-", task = "t2m", model_path, tokenizer_path, text_encoder, mm = "on", label;
   bool json = false, real_only = false, no_refine = false;
   bipo::EvalOptions opt;
   cli.add_option("--data", data, "Dataset folder (HumanML3D layout: <split>.txt, new_joint_vecs/, texts/)")
@@ -112,6 +127,8 @@ int eval_main(int argc, char** argv) {
   cli.add_flag("--real-only", real_only, "Only the 'Real motion' row");
   cli.add_flag("--no-refine", no_refine,
                "Generate with the AR phase only (no bidirectional refinement), e.g. for models trained without BA");
+  cli.add_option("--label", label, "Name of the method's row (default: 'BiPO (ours, <model file>)' "
+                 "and the like)");
   cli.add_flag("--json", json, "JSON instead of a markdown table");
   cli.add_option("-o,--output", output, "Output file ('-' = stdout)")->capture_default_str();
   try {
@@ -151,6 +168,7 @@ int eval_main(int argc, char** argv) {
   if (!real_only) {
     bipo::keep_freed_memory();
     std::tie(source, extra) = make_source(task, model_path, tokenizer_path, text_encoder, norm, opt.seed, !no_refine);
+    if (!label.empty()) source = std::make_unique<LabeledSource>(label, std::move(source));
     if (opt.mm && task != "t2m") {
       fmt::print(stderr, "motion-eval: MultiModality is for t2m only: off for task '{}'\n", task);
       opt.mm = false;

@@ -63,13 +63,15 @@ if(TARGET motion-synth AND TARGET motion-train-vq AND TARGET motion-tokenize AND
     PASS_REGEX "\\| BiPO \\(ours, tiny.safetensors\\) \\|[^\n]*\\| [0-9]+\\.[0-9][0-9][0-9]±\\.000 \\|\n")
   bipo_app_test(motion-eval-t2m-mm-off COMMAND motion-eval ${_em_args} --mm off
     PASS_REGEX "\\| BiPO \\(ours, tiny.safetensors\\) \\|[^\n]*\\| - \\|\n")
+  bipo_app_test(motion-eval-label COMMAND motion-eval ${_em_args} --mm off --no-refine --label "tiny, AR only"
+    PASS_REGEX "\\| Real motion \\| [^\n]*\n\\| tiny, AR only \\| 0\\.[0-9]")
   bipo_app_test(motion-eval-recon-tiny COMMAND motion-eval ${_em_args} --task recon
     PASS_REGEX "\\| BiPO tokenizer reconstruction \\([0-9a-f]+\\) \\| 0\\.[0-9]")
   bipo_app_test(motion-eval-inpaint-tiny COMMAND motion-eval ${_em_args} --task inpaint
     PASS_REGEX "\\| BiPO inpaint \\(ours, tiny.safetensors\\) \\| 0\\.[0-9]")
   bipo_app_test(motion-eval-bad-tokenizer COMMAND motion-eval ${_em_base} --tokenizer ${_em}/nope.tok
     PASS_REGEX "motion-eval: error: .*nope.tok")
-  foreach(t t2m-tiny t2m-deterministic t2m-progress t2m-json t2m-mm t2m-mm-off recon-tiny inpaint-tiny bad-tokenizer)
+  foreach(t t2m-tiny t2m-deterministic t2m-progress t2m-json t2m-mm t2m-mm-off label recon-tiny inpaint-tiny bad-tokenizer)
     set_tests_properties(app/motion-eval-${t} PROPERTIES FIXTURES_REQUIRED motion_eval_model)
   endforeach()
 endif()

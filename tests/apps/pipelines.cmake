@@ -21,3 +21,30 @@ bipo_app_test(pipelines/prepare_dataset_no_preview COMMAND ${CASE} ok [=[
   grep -F "2 record(s), 296 frame(s)" $TMP/prep/summary.txt
   test -s $TMP/prep/Mean.npy
 ]=])
+
+# pipelines/ablation.sh end to end at a toy size: four 2-iteration runs on the small synthetic
+# dataset with the shipped tokenizer, text encoder and evaluator, eight evaluations, one table.
+bipo_app_test(pipelines/ablation_tiny COMMAND ${CASE} ok [=[
+  for t in motion-synth motion-train-bipo motion-eval
+  do
+    if ! command -v $t >/dev/null
+    then
+      echo "SKIPPED: $t is not built"
+      exit 77
+    fi
+  done
+  mkdir -p $TMP/m $TMP/w
+  cp $BIPO_SOURCE_DIR/models/tokenizer.tok $BIPO_SOURCE_DIR/models/builtin_text.safetensors $BIPO_SOURCE_DIR/models/evaluator.safetensors $TMP/m/
+  motion-synth --small -q -o $TMP/w/synthetic
+  bin=$(dirname "$(command -v motion-eval)")
+  BIPO_BUILD=$(dirname "$bin") BIPO_ITERS=2 BIPO_BATCH=4 BIPO_DIM=8 BIPO_LAYERS=1 BIPO_HEADS=1 REPEATS=1 \
+    EVAL_ARGS="--batch-size 4 --diversity-times 4" $BIPO_SOURCE_DIR/pipelines/ablation.sh $TMP/w $TMP/m
+  test -s $TMP/m/bipo.safetensors
+  cat $TMP/w/ablation.md
+  test "$(wc -l < $TMP/w/ablation.md)" -eq 11
+  grep -c "^| Real motion |" $TMP/w/ablation.md | grep -qx 1
+  for r in "baseline (part-based, unidirectional), AR only" "+ BA, AR only" "+ PO, AR + refinement" "+ BA + PO, AR + refinement"
+  do
+    grep -qF "| $r | 0." $TMP/w/ablation.md
+  done
+]=])
