@@ -16,7 +16,7 @@
 #
 # Environment (the defaults are what made the shipped files):
 #   BIPO_BUILD    CMake build folder with bin/ (default: build)
-#   TEXT_EPOCHS   20      VQ_ITERS 1700 (+300 warm-up)    EVAL_ITERS 1000
+#   TEXT_EPOCHS   20      VQ_ITERS 1700    VQ_WARMUP 300    VQ_BATCH 64    EVAL_ITERS 1000
 #   BIPO_ITERS    1200    BIPO_BATCH 32    BIPO_DIM 64    BIPO_LAYERS 2    BIPO_HEADS 4
 #   THREADS       2 (torch threads per job)
 # Each step is skipped when its output exists; delete the file to redo it.
@@ -47,8 +47,8 @@ if [ ! -f "$models/builtin_text.safetensors" ]; then
 fi
 
 if [ ! -f "$models/tokenizer.tok" ]; then
-  "$bin/motion-train-vq" "$data" -o "$work/vq" --root-width 32 --width 64 --batch 64 \
-    --warmup 300 --iters "${VQ_ITERS:-1700}" --milestones 3000 --eval-every 500 --val-clips 150 \
+  "$bin/motion-train-vq" "$data" -o "$work/vq" --root-width 32 --width 64 --batch "${VQ_BATCH:-64}" \
+    --warmup "${VQ_WARMUP:-300}" --iters "${VQ_ITERS:-1700}" --milestones 3000 --eval-every 500 --val-clips 150 \
     --threads "$threads" --seed 1
   cp "$work/vq/best.tok" "$models/tokenizer.tok"
 fi

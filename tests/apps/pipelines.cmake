@@ -48,3 +48,27 @@ bipo_app_test(pipelines/ablation_tiny COMMAND ${CASE} ok [=[
     grep -qF "| $r | 0." $TMP/w/ablation.md
   done
 ]=])
+
+# pipelines/train_default.sh end to end at a toy size (every step 1-2 iterations on the small
+# synthetic dataset): the four files it writes make a stack that motion-generate loads.
+bipo_app_test(pipelines/train_default_tiny COMMAND ${CASE} ok [=[
+  for t in motion-synth motion-train-text motion-train-vq motion-train-eval motion-train-bipo motion-generate motion-info
+  do
+    if ! command -v $t >/dev/null
+    then
+      echo "SKIPPED: $t is not built"
+      exit 77
+    fi
+  done
+  mkdir -p $TMP/m $TMP/w
+  motion-synth --small -q -o $TMP/w/synthetic
+  bin=$(dirname "$(command -v motion-synth)")
+  BIPO_BUILD=$(dirname "$bin") TEXT_EPOCHS=1 VQ_ITERS=2 VQ_WARMUP=1 VQ_BATCH=8 EVAL_ITERS=2 \
+    BIPO_ITERS=2 BIPO_BATCH=4 BIPO_DIM=8 BIPO_LAYERS=1 BIPO_HEADS=1 THREADS=1 \
+    $BIPO_SOURCE_DIR/pipelines/train_default.sh $TMP/w $TMP/m
+  for f in builtin_text.safetensors tokenizer.tok evaluator.safetensors bipo.safetensors
+  do
+    test -s $TMP/m/$f
+  done
+  BIPO_MODELS_DIR=$TMP/m motion-generate --text "a person walks" --seed 1 | motion-info - | grep -F '"a person walks"'
+]=])
