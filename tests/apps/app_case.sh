@@ -5,7 +5,7 @@
 #                                      contains WANT, and leave no $TMP/out* file behind.
 # SCRIPT runs under `sh -e` with $DATA (the shared data folder), $FIX (tests/data/apps),
 # $VER (tests/data/versioning) and $TMP (a fresh folder). A SCRIPT that uses $DATA is skipped
-# (exit 77) when the shared data is absent.
+# (exit 77) when the shared data is absent. `need TOOL...` skips it when a tool is not built.
 mode=$1
 if [ "$mode" = fail ]; then want=$2; script=$3; else script=$2; fi
 DATA=${BIPO_TEST_DATA:-$BIPO_TEST_DATA_DEFAULT}
@@ -17,6 +17,10 @@ export DATA FIX VER TMP
 case $script in
   *'$DATA'*) [ -d "$DATA/humanml3d-samples" ] || { echo "SKIPPED: no shared data at $DATA"; exit 77; } ;;
 esac
+
+# `need TOOL...` in a SCRIPT skips the case (exit 77) when a tool is not built.
+script='need() { for t in "$@"; do command -v "$t" >/dev/null || { echo "SKIPPED: $t is not built"; exit 77; }; done; }
+'"$script"
 
 if [ "$mode" = ok ]; then
   sh -ec "$script"

@@ -75,7 +75,7 @@ bipo_tiny_test(edit/tiny_empty_text fail "empty prompt text" "${EDIT_IN}" [=[
 ]=])
 # The issue's pipe with the shipped-defaults layout and no flags.
 bipo_tiny_test(edit/tiny_defaults_pipe_into_render ok "${EDIT_IN}" [=[
-  command -v motion-render >/dev/null || { echo "SKIPPED: motion-render is not built"; exit 77; }
+  need motion-render
   export BIPO_MODELS_DIR=$TINY/models
   motion-tokenize $TMP/in.npy | motion-edit --inpaint --text 'a person jumps' | motion-render -o $TMP/edit.png
   test -s $TMP/edit.png

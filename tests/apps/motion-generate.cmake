@@ -53,12 +53,12 @@ bipo_tiny_test(generate/tiny_tokens_carry_tokenizer ok [=[
 ]=])
 # The shipped-defaults layout: no flags but the text, piped into motion-render.
 bipo_tiny_test(generate/tiny_defaults_pipe_into_render ok [=[
-  command -v motion-render >/dev/null || { echo "SKIPPED: motion-render is not built"; exit 77; }
+  need motion-render
   BIPO_MODELS_DIR=$TINY/models motion-generate --text 'a person waves with the left hand' | motion-render -o $TMP/wave.png
   test -s $TMP/wave.png
 ]=])
 bipo_tiny_test(generate/tiny_text_to_bvh_pipeline ok [=[
-  command -v motion-export >/dev/null || { echo "SKIPPED: motion-export is not built"; exit 77; }
+  need motion-export
   BIPO_MODELS_DIR=$TINY/models $BIPO_SOURCE_DIR/pipelines/text_to_bvh.sh 'a person walks forward' $TMP/walk.bvh 3
   head -1 $TMP/walk.bvh | grep -F HIERARCHY
 ]=])

@@ -6,11 +6,7 @@ bipo_app_test(pipelines/prepare_dataset_bad_args COMMAND ${CASE} fail
   "prepare_dataset.sh: error: expected DATASET and OUT, got 1 argument(s)"
   [=[$BIPO_SOURCE_DIR/pipelines/prepare_dataset.sh only_one]=])
 bipo_app_test(pipelines/prepare_dataset_two_clips COMMAND ${CASE} ok [=[
-  if ! command -v motion-render >/dev/null
-  then
-    echo "SKIPPED: motion-render is not built"
-    exit 77
-  fi
+  need motion-render
   $BIPO_SOURCE_DIR/pipelines/prepare_dataset.sh -n 2 --split train $DATA/humanml3d-samples $TMP/prep
   test -s $TMP/prep/features.bipo && test -s $TMP/prep/Mean.npy && test -s $TMP/prep/Std.npy
   grep -F "2 record(s)" $TMP/prep/summary.txt
@@ -25,14 +21,7 @@ bipo_app_test(pipelines/prepare_dataset_no_preview COMMAND ${CASE} ok [=[
 # pipelines/ablation.sh end to end at a toy size: four 2-iteration runs on the small synthetic
 # dataset with the shipped tokenizer, text encoder and evaluator, eight evaluations, one table.
 bipo_app_test(pipelines/ablation_tiny COMMAND ${CASE} ok [=[
-  for t in motion-synth motion-train-bipo motion-eval
-  do
-    if ! command -v $t >/dev/null
-    then
-      echo "SKIPPED: $t is not built"
-      exit 77
-    fi
-  done
+  need motion-synth motion-train-bipo motion-eval
   mkdir -p $TMP/m $TMP/w
   cp $BIPO_SOURCE_DIR/models/tokenizer.tok $BIPO_SOURCE_DIR/models/builtin_text.safetensors $BIPO_SOURCE_DIR/models/evaluator.safetensors $TMP/m/
   motion-synth --small -q -o $TMP/w/synthetic
@@ -52,14 +41,7 @@ bipo_app_test(pipelines/ablation_tiny COMMAND ${CASE} ok [=[
 # pipelines/train_default.sh end to end at a toy size (every step 1-2 iterations on the small
 # synthetic dataset): the four files it writes make a stack that motion-generate loads.
 bipo_app_test(pipelines/train_default_tiny COMMAND ${CASE} ok [=[
-  for t in motion-synth motion-train-text motion-train-vq motion-train-eval motion-train-bipo motion-generate motion-info
-  do
-    if ! command -v $t >/dev/null
-    then
-      echo "SKIPPED: $t is not built"
-      exit 77
-    fi
-  done
+  need motion-synth motion-train-text motion-train-vq motion-train-eval motion-train-bipo motion-generate motion-info
   mkdir -p $TMP/m $TMP/w
   motion-synth --small -q -o $TMP/w/synthetic
   bin=$(dirname "$(command -v motion-synth)")
