@@ -59,15 +59,18 @@ train() {  # name flags...
 
 # The caption cache is shared: encode it once before the parallel runs.
 jobs=${JOBS:-2}
+running=0
+throttle() {  # after starting a background job: wait for one when JOBS are running
+  running=$((running + 1))
+  if [ "$running" -ge "$jobs" ]; then wait -n; running=$((running - 1)); fi
+}
 runs=("${names[@]}")
 [ ${#only[@]} -gt 0 ] && runs=("${only[@]}")
-i=0
 for name in "${runs[@]}"; do
   [ -n "${flag_of[$name]+x}" ] || { echo "ablation.sh: error: unknown run '$name' (expected ${names[*]})" >&2; exit 1; }
   # shellcheck disable=SC2086
   train "$name" ${flag_of[$name]} &
-  i=$((i + 1))
-  if [ "$i" -ge "$jobs" ]; then wait -n; i=$((i - 1)); fi
+  throttle
 done
 wait
 [ ${#only[@]} -gt 0 ] && exit 0
@@ -84,12 +87,11 @@ evaluate() {  # name decoding(ar|refine)
     ${EVAL_ARGS:-} --label "${label_of[$name]}, $what" -o "$work/eval_${name}_$dec.md" 2> "$work/eval_${name}_$dec.log"
   echo "ablation.sh: evaluated $name ($what)" >&2
 }
-i=0
+running=0
 for dec in ar refine; do
   for name in "${names[@]}"; do
     evaluate "$name" "$dec" &
-    i=$((i + 1))
-    if [ "$i" -ge "$jobs" ]; then wait -n; i=$((i - 1)); fi
+    throttle
   done
 done
 wait

@@ -20,25 +20,11 @@ namespace {
 
 std::string file_name(const std::string& p) { return std::filesystem::path(p).filename().string(); }
 
-// A source under another row name (--label).
-class LabeledSource : public bipo::MotionSource {
- public:
-  LabeledSource(std::string label, std::unique_ptr<bipo::MotionSource> inner)
-      : label_(std::move(label)), inner_(std::move(inner)) {}
-  std::string name() const override { return label_; }
-  std::pair<torch::Tensor, torch::Tensor> generate(const bipo::EvalBatch& batch, int64_t sample) override {
-    return inner_->generate(batch, sample);
-  }
-
- private:
-  std::string label_;
-  std::unique_ptr<bipo::MotionSource> inner_;
-};
-
 // The method under evaluation and its JSON header fields (', "model": ...').
 std::pair<std::unique_ptr<bipo::MotionSource>, std::string> make_source(
     const std::string& task, const std::string& model_path, const std::string& tokenizer_path,
-    std::string text_spec, const motion::Normalizer& norm, uint64_t seed, bool refine) {
+    std::string text_spec, const motion::Normalizer& norm, uint64_t seed, bool refine,
+    const std::string& label) {
   bipo::SampleOptions so;  // the protocol: categorical, temperature 1, no top-k, refinement on
   so.seed = seed;
   so.refine = refine;
@@ -50,7 +36,8 @@ std::pair<std::unique_ptr<bipo::MotionSource>, std::string> make_source(
     else
       tok = std::make_shared<bipo::Tokenizer>(bipo::Tokenizer::load(
           tokenizer_path.empty() ? bipo::default_tokenizer_path() : tokenizer_path));
-    const std::string name = fmt::format("BiPO tokenizer reconstruction ({})", tok->hash());
+    const std::string name =
+        label.empty() ? fmt::format("BiPO tokenizer reconstruction ({})", tok->hash()) : label;
     return {std::make_unique<bipo::ReconSource>(name, tok, norm),
             fmt::format(R"(, "tokenizer": "{}")", tok->hash())};
   }
@@ -65,13 +52,13 @@ std::pair<std::unique_ptr<bipo::MotionSource>, std::string> make_source(
   const std::string extra = fmt::format(R"(, "model": {}, "tokenizer": "{}", "text_encoder": {})",
                                         nlohmann::json(mname).dump(), model.tokenizer->hash(),
                                         nlohmann::json(text->name()).dump());
+  const std::string method = task == "t2m" ? "BiPO" : "BiPO " + task;
+  const std::string name = label.empty() ? fmt::format("{} (ours, {}{})", method, mname, how) : label;
   if (task == "t2m")
-    return {std::make_unique<bipo::T2MSource>(fmt::format("BiPO (ours, {}{})", mname, how), model.transformer,
-                                              model.tokenizer, text, norm, so),
+    return {std::make_unique<bipo::T2MSource>(name, model.transformer, model.tokenizer, text, norm, so),
             extra};
-  const auto t = bipo::parse_edit_task(task);
-  return {std::make_unique<bipo::EditSource>(fmt::format("BiPO {} (ours, {}{})", task, mname, how), t,
-                                             model.transformer, model.tokenizer, text, norm, so),
+  return {std::make_unique<bipo::EditSource>(name, bipo::parse_edit_task(task), model.transformer,
+                                             model.tokenizer, text, norm, so),
           extra};
 }
 
@@ -167,8 +154,8 @@ int eval_main(int argc, char** argv) {
   std::string extra;  // model, tokenizer and text encoder for the JSON header
   if (!real_only) {
     bipo::keep_freed_memory();
-    std::tie(source, extra) = make_source(task, model_path, tokenizer_path, text_encoder, norm, opt.seed, !no_refine);
-    if (!label.empty()) source = std::make_unique<LabeledSource>(label, std::move(source));
+    std::tie(source, extra) =
+        make_source(task, model_path, tokenizer_path, text_encoder, norm, opt.seed, !no_refine, label);
     if (opt.mm && task != "t2m") {
       fmt::print(stderr, "motion-eval: MultiModality is for t2m only: off for task '{}'\n", task);
       opt.mm = false;

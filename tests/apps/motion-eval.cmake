@@ -42,8 +42,9 @@ if(TARGET motion-synth AND TARGET motion-train-vq AND TARGET motion-tokenize AND
     "rm -rf ${_em} && mkdir -p ${_em} && motion-synth --small -q -o ${_em}/data && motion-train-vq ${_em}/data -o ${_em}/vq --root-width 8 --width 8 --codes 512 --depth 1 --batch 4 --window 32 --warmup 1 --iters 2 --eval-every 2 --val-split test > /dev/null && motion-tokenize ${_em}/data --split train -m ${_em}/vq/best.tok -o ${_em}/train.tokens && motion-train-bipo ${_em}/train.tokens -o ${_em}/tiny.safetensors --cache-dir ${_em} --embed-dim 8 --layers 1 --heads 1 --iters 2 --batch 4 && motion-train-eval --data ${_em}/data --split train -o ${_em}/evaluator.safetensors --size small --word-dim 16 --decomp-iters 2 --match-iters 2 --decomp-batch 8 --batch-size 8 && echo FIXTURE-OK"
     PASS_REGEX "FIXTURE-OK")
   set_tests_properties(app/motion-eval-model-fixture PROPERTIES FIXTURES_SETUP motion_eval_model)
-  set(_em_base --data ${_em}/data --evaluator ${_em}/evaluator.safetensors --model ${_em}/tiny.safetensors
-    --batch-size 4 --diversity-times 4 --repeats 1 --seed 3)
+  set(_em_common --data ${_em}/data --evaluator ${_em}/evaluator.safetensors --model ${_em}/tiny.safetensors
+    --batch-size 4 --diversity-times 4 --seed 3)
+  set(_em_base ${_em_common} --repeats 1)
   set(_em_args ${_em_base} --tokenizer ${_em}/vq/best.tok)
   string(REPLACE ";" " " _em_sh "${_em_args}")  # for sh -c strings
   bipo_app_test(motion-eval-t2m-tiny COMMAND motion-eval ${_em_args} --task t2m --mm off
@@ -57,9 +58,8 @@ if(TARGET motion-synth AND TARGET motion-train-vq AND TARGET motion-tokenize AND
   bipo_app_test(motion-eval-t2m-json COMMAND motion-eval ${_em_args} --mm off --json
     PASS_REGEX "\"model\": \"tiny.safetensors\"[^\n]*\n.*\"method\": \"BiPO \\(ours, tiny.safetensors\\)\"")
   # MultiModality: the last column is a number only with --mm on (1 of 2 repeats computes it).
-  set(_em_mm ${_em_args})
-  list(REMOVE_ITEM _em_mm --repeats 1)
-  bipo_app_test(motion-eval-t2m-mm COMMAND motion-eval ${_em_mm} --repeats 2 --mm on --mm-repeats 1
+  bipo_app_test(motion-eval-t2m-mm COMMAND motion-eval ${_em_common} --tokenizer ${_em}/vq/best.tok
+    --repeats 2 --mm on --mm-repeats 1
     PASS_REGEX "\\| BiPO \\(ours, tiny.safetensors\\) \\|[^\n]*\\| [0-9]+\\.[0-9][0-9][0-9]±\\.000 \\|\n")
   bipo_app_test(motion-eval-t2m-mm-off COMMAND motion-eval ${_em_args} --mm off
     PASS_REGEX "\\| BiPO \\(ours, tiny.safetensors\\) \\|[^\n]*\\| - \\|\n")

@@ -1,8 +1,6 @@
 #include "bipo/eval_sources.h"
 
 #include <catch2/catch.hpp>
-#include <filesystem>
-#include <unistd.h>
 
 #include <cmath>
 #include <set>
@@ -73,16 +71,15 @@ BipoTransformer tiny_transformer() {
 }
 
 struct Fixture {
-  std::string root, dir;
+  bipo_test::ScopedTempDir root{"eval_sources"};
+  std::string dir;
   std::vector<EvalClip> clips;
   motion::Normalizer norm;  // the "evaluator's" statistics: mean 0.1, std 2
   motion::WordVectors wv;
   EvalOptions opt;
   std::vector<EvalBatch> batches;
   Fixture() {
-    // One folder per process: the test cases that share this fixture run in parallel.
-    root = bipo_test::temp_dir("eval_sources_" + std::to_string(::getpid()));
-    dir = write_dataset(root + "/data", 18, "test", kFeat);
+    dir = write_dataset(root / "data", 18, "test", kFeat);
     opt.repeats = 1;
     opt.seed = 5;
     opt.diversity_times = 6;
@@ -96,7 +93,6 @@ struct Fixture {
     std::mt19937_64 rng(opt.seed);
     batches = sample_eval_epoch(clips, norm, wv, opt.set, rng);
   }
-  ~Fixture() { std::filesystem::remove_all(root); }
 };
 
 // Unnormalized features -> (x - 0.1) / 2, the fixture's evaluator statistics.

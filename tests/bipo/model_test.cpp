@@ -37,18 +37,10 @@ BipoTransformer tiny_transformer() {
   return BipoTransformer(c);
 }
 
-// A folder of its own per test case (the cases run as parallel CTest processes).
-struct TempDir {
-  fs::path path;
-  explicit TempDir(const std::string& name) : path(bipo_test::temp_dir("model_test_" + name)) {}
-  ~TempDir() { fs::remove_all(path); }
-  std::string operator/(const std::string& name) const { return (path / name).string(); }
-};
-
 }  // namespace
 
 TEST_CASE("load_model finds the tokenizer beside the model and checks the recorded hash", "[model]") {
-  TempDir dir("beside");
+  const bipo_test::ScopedTempDir dir("model_test_beside");
   const Tokenizer tok = tiny_tokenizer(1);
   tok.save(dir / "tokenizer.tok");
   auto t = tiny_transformer();
@@ -66,7 +58,7 @@ TEST_CASE("load_model finds the tokenizer beside the model and checks the record
 }
 
 TEST_CASE("load_model without need_tokenizer leaves the tokenizer null when none is found", "[model]") {
-  TempDir dir("no_tokenizer");
+  const bipo_test::ScopedTempDir dir("model_test_no_tokenizer");
   auto t = tiny_transformer();
   save_transformer(dir / "bipo.safetensors", t);
   const Model m = load_model(dir / "bipo.safetensors", "", false);

@@ -1,8 +1,8 @@
 #include "bipo_train/text_train.h"
-#include <unistd.h>
 
 #include <catch2/catch.hpp>
 #include <cstdlib>
+#include <optional>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -119,10 +119,10 @@ TEST_CASE("builtin text training is deterministic and validates options", "[text
 // every motion and caption draw is new to the encoder.
 TEST_CASE("shipped builtin encoder retrieves held-out synthetic motions", "[text_train][synth]") {
   const char* env = std::getenv("BIPO_SYNTH_DATASET");
+  std::optional<bipo_test::ScopedTempDir> own;
   std::string root = env && *env ? env : "";
   if (root.empty()) {
-    root = (std::filesystem::temp_directory_path() / ("bipo_text_retrieval_" + std::to_string(::getpid()))).string();
-    std::filesystem::remove_all(root);
+    root = own.emplace("text_retrieval").path;
     motion::synth::SynthOptions so;
     so.out_dir = root;
     so.n_clips = 260;  // 10 of each family
@@ -132,11 +132,6 @@ TEST_CASE("shipped builtin encoder retrieves held-out synthetic motions", "[text
     so.write_h5 = false;
     motion::synth::build_dataset(so);
   }
-  struct Cleanup {
-    std::string dir;
-    bool own;
-    ~Cleanup() { if (own) std::filesystem::remove_all(dir); }
-  } cleanup{root, !(env && *env)};
   REQUIRE(std::filesystem::exists(root + "/texts"));
   const auto weights_path = default_builtin_text_path();
   if (!std::filesystem::exists(weights_path))

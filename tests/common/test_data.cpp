@@ -3,6 +3,9 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <system_error>
+
+#include <unistd.h>
 
 namespace bipo_test {
 
@@ -32,6 +35,14 @@ std::string temp_dir(const std::string& name) {
   std::filesystem::remove_all(p);
   std::filesystem::create_directories(p);
   return p.string();
+}
+
+ScopedTempDir::ScopedTempDir(const std::string& name)
+    : path(temp_dir(name + "_" + std::to_string(::getpid()))) {}
+
+ScopedTempDir::~ScopedTempDir() {
+  std::error_code ec;  // never throw from a destructor
+  std::filesystem::remove_all(path, ec);
 }
 
 }  // namespace bipo_test

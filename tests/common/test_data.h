@@ -17,4 +17,15 @@ std::string binary_dir();  // the build folder
 // A fresh, empty folder for this test under the build folder's tmp/.
 std::string temp_dir(const std::string& name);
 
+// A fresh folder of this process only (tmp/<name>_<pid>: test cases of one binary run as
+// parallel CTest processes), removed when it goes out of scope.
+struct ScopedTempDir {
+  std::string path;
+  explicit ScopedTempDir(const std::string& name);
+  ~ScopedTempDir();
+  ScopedTempDir(const ScopedTempDir&) = delete;
+  ScopedTempDir& operator=(const ScopedTempDir&) = delete;
+  std::string operator/(const std::string& rel) const { return path + "/" + rel; }
+};
+
 }  // namespace bipo_test

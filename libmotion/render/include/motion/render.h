@@ -39,9 +39,9 @@ void check_render_clip(const RenderClip& clip, const std::string& what = "");
 
 // A record of joints or unnormalized features (recovered to joints with recover_joints) as a
 // clip: its first caption and meta["edits"]. An edited record (meta.editor.caption, written by
-// motion-edit) shows both: "<first caption> / edit: <edit prompt>". Throws motion::Error naming the record for other
-// kinds, normalized features and wrong shapes ("expected joints (T, 22, 3) or features
-// (T, 263), got (10, 21, 2)"). `what` names the record in messages; empty = "record '<name>'".
+// motion-edit) shows both: "<first caption> / edit: <edit prompt>". Throws motion::Error
+// naming the record for other kinds, normalized features and wrong shapes ("expected joints
+// (T, 22, 3) or features (T, 263), got (10, 21, 2)"). `what` names the record in messages; empty = "record '<name>'".
 RenderClip clip_from_record(const Record& record, const std::string& what = "");
 
 enum class CameraMode {
