@@ -16,9 +16,9 @@
 #include <ctime>
 #include <vector>
 
-#include "motion/features.h"
-#include "motion/npy.h"
-#include "motion/skeleton.h"
+#include "motion/core/features.h"
+#include "motion/io/npy.h"
+#include "motion/core/skeleton.h"
 
 using namespace motion;
 using Clock = std::chrono::steady_clock;

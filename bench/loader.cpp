@@ -13,9 +13,9 @@
 #include <string>
 #include <thread>
 
-#include "motion/loader.h"
-#include "motion/normalize.h"
-#include "motion/synthetic.h"
+#include "motion/data/loader.h"
+#include "motion/core/normalize.h"
+#include "motion/data/synthetic.h"
 
 using Clock = std::chrono::steady_clock;
 

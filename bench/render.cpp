@@ -14,8 +14,8 @@
 #include <string>
 #include <vector>
 
-#include "motion/npy.h"
-#include "motion/render.h"
+#include "motion/io/npy.h"
+#include "motion/render/render.h"
 
 using namespace motion;
 

@@ -3,9 +3,9 @@
 #include <cstddef>
 #include <cstdint>
 
-#include "motion/error.h"
-#include "motion/npy.h"
-#include "motion/record.h"
+#include "motion/core/error.h"
+#include "motion/io/npy.h"
+#include "motion/stream/record_stream.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   motion::NpyArray a;

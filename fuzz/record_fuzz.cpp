@@ -5,8 +5,8 @@
 #include <cstddef>
 #include <cstdint>
 
-#include "motion/error.h"
-#include "motion/record.h"
+#include "motion/core/error.h"
+#include "motion/stream/record_stream.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   std::vector<motion::Record> recs;

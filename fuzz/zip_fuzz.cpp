@@ -3,8 +3,8 @@
 #include <cstdint>
 #include <vector>
 
-#include "motion/error.h"
-#include "motion/zip.h"
+#include "motion/core/error.h"
+#include "motion/io/zip.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   try {

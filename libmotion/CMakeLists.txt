@@ -1,4 +1,4 @@
-file(GLOB MOTION_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+file(GLOB_RECURSE MOTION_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 # ICU: Unicode normalization, case mapping and character classes for the CLIP tokenizer.
 find_package(ICU REQUIRED COMPONENTS uc data)
 add_library(motion STATIC ${MOTION_SOURCES})

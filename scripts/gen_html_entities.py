@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Writes libmotion/src/html_entities_table.inc from Python's standard library.
+"""Writes libmotion/src/text/html_entities_table.inc from Python's standard library.
 
 Tables (all sorted by name, UTF-8):
   kHtml5Entities: html.entities.html5 (names with and without the trailing ';').
@@ -7,7 +7,7 @@ Tables (all sorted by name, UTF-8):
     ';' whose upper-cased spelling html.unescape leaves alone, that spelling maps to the
     upper-cased character(s).
   kInvalidCharrefs: html's replacement table for numeric references such as &#128;.
-Usage: python3 scripts/gen_html_entities.py > libmotion/src/html_entities_table.inc
+Usage: python3 scripts/gen_html_entities.py > libmotion/src/text/html_entities_table.inc
 """
 import html
 import html.entities

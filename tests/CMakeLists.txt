@@ -14,11 +14,12 @@ target_compile_definitions(test_common PRIVATE
 # A test that needs data that is not there exits with 77, which CTest reports as skipped.
 set(BIPO_SKIP_CODE 77)
 
-file(GLOB MOTION_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/motion/*_test.cpp)
+# tests/motion/<concern>/<unit>_test.cpp tests motion/<concern>/<unit>.h; shared helpers sit in tests/motion/.
+file(GLOB_RECURSE MOTION_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/motion/*_test.cpp)
 add_executable(motion_tests ${MOTION_TEST_SOURCES})
 target_link_libraries(motion_tests PRIVATE test_common motion ${HDF5_C_LIBRARIES})
 # h5pack_test edits a pack's attributes with the HDF5 C API to test version rejection.
-target_include_directories(motion_tests PRIVATE ${HDF5_C_INCLUDE_DIRS})
+target_include_directories(motion_tests PRIVATE ${HDF5_C_INCLUDE_DIRS} ${CMAKE_CURRENT_SOURCE_DIR}/motion)
 catch_discover_tests(motion_tests TEST_PREFIX "motion/" PROPERTIES SKIP_RETURN_CODE ${BIPO_SKIP_CODE})
 
 if(BIPO_WITH_TORCH)

@@ -6,8 +6,8 @@
 #include <cmath>
 
 #include "app.h"
-#include "motion/error.h"
-#include "motion/io.h"
+#include "motion/core/error.h"
+#include "motion/io/file.h"
 #include "progress.h"
 
 namespace app {

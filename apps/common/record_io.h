@@ -6,10 +6,10 @@
 #include <memory>
 #include <string>
 
-#include "motion/array.h"
-#include "motion/error.h"
-#include "motion/record.h"
-#include "motion/skeleton.h"
+#include "motion/core/array.h"
+#include "motion/core/error.h"
+#include "motion/stream/record_source.h"
+#include "motion/core/skeleton.h"
 
 namespace app {
 

@@ -11,7 +11,7 @@
 #include "bipo/error.h"
 #include "bipo/model.h"
 #include "bipo/tokenizer.h"
-#include "motion/record.h"
+#include "motion/stream/record_source.h"
 
 int main(int argc, char** argv) {
   return app::run("motion-detokenize", [&] {

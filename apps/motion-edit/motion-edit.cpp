@@ -10,9 +10,9 @@
 #include "common/app.h"
 #include "common/args.h"
 #include "common/record_io.h"
-#include "motion/features.h"
-#include "motion/npy.h"
-#include "motion/splice.h"
+#include "motion/core/features.h"
+#include "motion/io/npy.h"
+#include "motion/core/splice.h"
 
 namespace {
 struct Item {

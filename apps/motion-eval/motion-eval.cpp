@@ -13,8 +13,8 @@
 #include "bipo/eval_sources.h"
 #include "bipo/evaluation.h"
 #include "bipo/model.h"
-#include "motion/io.h"
-#include "motion/npy.h"
+#include "motion/io/file.h"
+#include "motion/io/npy.h"
 
 namespace {
 

@@ -5,11 +5,11 @@
 #include "common/app.h"
 #include "common/args.h"
 #include "common/record_io.h"
-#include "motion/bvh.h"
-#include "motion/features.h"
-#include "motion/foot_cleanup.h"
-#include "motion/gltf.h"
-#include "motion/io.h"
+#include "motion/interchange/bvh.h"
+#include "motion/core/features.h"
+#include "motion/interchange/foot_cleanup.h"
+#include "motion/interchange/gltf.h"
+#include "motion/io/file.h"
 
 using namespace motion;
 

@@ -1,7 +1,7 @@
 // motion-features: joint positions [T, 22, 3] -> HumanML3D features [T-1, 263].
 #include "common/app.h"
 #include "common/args.h"
-#include "motion/features.h"
+#include "motion/core/features.h"
 #include "common/record_io.h"
 
 int main(int argc, char** argv) {

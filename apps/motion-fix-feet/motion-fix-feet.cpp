@@ -5,8 +5,8 @@
 #include "common/app.h"
 #include "common/args.h"
 #include "common/record_io.h"
-#include "motion/features.h"
-#include "motion/foot_cleanup.h"
+#include "motion/core/features.h"
+#include "motion/interchange/foot_cleanup.h"
 
 using namespace motion;
 

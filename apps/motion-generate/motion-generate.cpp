@@ -4,8 +4,8 @@
 #include <fstream>
 #include <map>
 
-#include "motion/features.h"
-#include "motion/npy.h"
+#include "motion/core/features.h"
+#include "motion/io/npy.h"
 
 #include "bipo/error.h"
 #include "bipo/generate.h"

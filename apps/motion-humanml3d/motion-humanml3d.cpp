@@ -6,7 +6,7 @@
 #include <fmt/format.h>
 
 #include "common/app.h"
-#include "motion/humanml3d_build.h"
+#include "motion/data/humanml3d_build.h"
 
 int main(int argc, char** argv) {
   return app::run("motion-humanml3d", [&]() -> int {

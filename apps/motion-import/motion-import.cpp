@@ -5,9 +5,9 @@
 #include "common/app.h"
 #include "common/args.h"
 #include "common/record_io.h"
-#include "motion/bvh.h"
-#include "motion/features.h"
-#include "motion/io.h"
+#include "motion/interchange/bvh.h"
+#include "motion/core/features.h"
+#include "motion/io/file.h"
 
 using namespace motion;
 

@@ -4,7 +4,7 @@
 
 #include "common/app.h"
 #include "common/args.h"
-#include "motion/io.h"
+#include "motion/io/file.h"
 #include "common/record_io.h"
 
 namespace {

@@ -1,7 +1,7 @@
 // motion-joints: HumanML3D features [N, 263] -> joint positions [N, 22, 3] (recover_from_ric).
 #include "common/app.h"
 #include "common/args.h"
-#include "motion/features.h"
+#include "motion/core/features.h"
 #include "common/record_io.h"
 
 int main(int argc, char** argv) {

@@ -1,8 +1,8 @@
 // motion-mirror: left/right mirror of joints or features (told apart by shape) and captions.
 #include "common/app.h"
 #include "common/args.h"
-#include "motion/features.h"
-#include "motion/mirror.h"
+#include "motion/core/features.h"
+#include "motion/core/mirror.h"
 #include "common/record_io.h"
 
 int main(int argc, char** argv) {

@@ -3,8 +3,8 @@
 
 #include "common/app.h"
 #include "common/args.h"
-#include "motion/dataset.h"
-#include "motion/normalize.h"
+#include "motion/data/dataset.h"
+#include "motion/core/normalize.h"
 #include "common/record_io.h"
 
 int main(int argc, char** argv) {

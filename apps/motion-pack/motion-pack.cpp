@@ -1,10 +1,10 @@
 // motion-pack: a dataset folder -> one HDF5 pack (motion/h5pack.h) that training reads fast.
 #include "common/app.h"
 #include "common/args.h"
-#include "motion/dataset.h"
-#include "motion/error.h"
-#include "motion/h5pack.h"
-#include "motion/io.h"
+#include "motion/data/dataset.h"
+#include "motion/core/error.h"
+#include "motion/data/h5pack.h"
+#include "motion/io/file.h"
 
 int main(int argc, char** argv) {
   return app::run("motion-pack", [&] {

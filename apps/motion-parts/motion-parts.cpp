@@ -5,8 +5,8 @@
 
 #include "common/app.h"
 #include "common/args.h"
-#include "motion/io.h"
-#include "motion/parts.h"
+#include "motion/io/file.h"
+#include "motion/core/parts.h"
 #include "common/record_io.h"
 
 namespace {

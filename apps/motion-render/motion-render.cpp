@@ -7,9 +7,9 @@
 #include "common/app.h"
 #include "common/args.h"
 #include "common/record_io.h"
-#include "motion/error.h"
-#include "motion/record.h"
-#include "motion/render.h"
+#include "motion/core/error.h"
+#include "motion/core/record.h"
+#include "motion/render/render.h"
 
 int main(int argc, char** argv) {
   return app::run("motion-render", [&] {

@@ -10,12 +10,12 @@
 #include "common/app.h"
 #include "common/args.h"
 #include "common/record_io.h"
-#include "motion/dataset.h"
-#include "motion/error.h"
-#include "motion/io.h"
-#include "motion/npy.h"
-#include "motion/record.h"
-#include "motion/synthetic.h"
+#include "motion/data/dataset.h"
+#include "motion/core/error.h"
+#include "motion/io/file.h"
+#include "motion/io/npy.h"
+#include "motion/core/record.h"
+#include "motion/data/synthetic.h"
 
 namespace {
 

@@ -11,10 +11,10 @@
 #include "bipo/text_cache.h"
 #include "bipo/text_encoder.h"
 #include "common/app.h"
-#include "motion/array.h"
-#include "motion/clip_tokenizer.h"
-#include "motion/error.h"
-#include "motion/npy.h"
+#include "motion/core/array.h"
+#include "motion/text/clip_tokenizer.h"
+#include "motion/core/error.h"
+#include "motion/io/npy.h"
 
 int main(int argc, char** argv) {
   return app::run("motion-text", [&]() -> int {

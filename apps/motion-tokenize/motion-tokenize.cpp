@@ -14,8 +14,8 @@
 #include "bipo/error.h"
 #include "bipo/model.h"
 #include "bipo/tokenizer.h"
-#include "motion/features.h"
-#include "motion/record.h"
+#include "motion/core/features.h"
+#include "motion/stream/record_source.h"
 
 int main(int argc, char** argv) {
   return app::run("motion-tokenize", [&] {

@@ -26,8 +26,8 @@
 #include "common/args.h"
 #include "common/progress.h"
 #include "common/record_io.h"
-#include "motion/io.h"
-#include "motion/record.h"
+#include "motion/io/file.h"
+#include "motion/core/record.h"
 
 namespace fs = std::filesystem;
 

@@ -10,7 +10,7 @@
 #include "bipo/evaluator.h"
 #include "bipo_train/evaluator_training.h"
 #include "common/app.h"
-#include "motion/npy.h"
+#include "motion/io/npy.h"
 
 namespace {
 

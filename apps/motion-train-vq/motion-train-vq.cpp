@@ -12,8 +12,8 @@
 #include "bipo/device.h"
 #include "bipo/convert.h"
 #include "bipo_train/vq_trainer.h"
-#include "motion/dataset.h"
-#include "motion/loader.h"
+#include "motion/data/dataset.h"
+#include "motion/data/loader.h"
 
 namespace fs = std::filesystem;
 

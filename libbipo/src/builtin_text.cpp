@@ -4,7 +4,7 @@
 #include <iostream>
 
 #include "bipo/error.h"
-#include "motion/clip_tokenizer.h"
+#include "motion/text/clip_tokenizer.h"
 
 namespace bipo {
 namespace {

@@ -11,7 +11,7 @@
 #include <numeric>
 
 #include "bipo/error.h"
-#include "motion/npy.h"
+#include "motion/io/npy.h"
 
 namespace bipo {
 

@@ -9,7 +9,7 @@
 #include <set>
 
 #include "bipo/error.h"
-#include "motion/io.h"
+#include "motion/io/file.h"
 
 namespace bipo {
 namespace {

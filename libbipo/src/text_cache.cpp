@@ -5,7 +5,7 @@
 #include <unordered_set>
 
 #include "bipo/error.h"
-#include "motion/io.h"
+#include "motion/io/file.h"
 
 namespace bipo {
 namespace {

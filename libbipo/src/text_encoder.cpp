@@ -7,7 +7,7 @@
 #include "bipo/builtin_text.h"
 #include "bipo/clip_text.h"
 #include "bipo/error.h"
-#include "motion/clip_tokenizer.h"
+#include "motion/text/clip_tokenizer.h"
 
 #ifndef BIPO_MODELS_DIR_DEFAULT
 #define BIPO_MODELS_DIR_DEFAULT "models"

@@ -7,8 +7,8 @@
 #include "bipo/convert.h"
 #include "bipo/error.h"
 #include "bipo/state_dict.h"
-#include "motion/error.h"
-#include "motion/parts.h"
+#include "motion/core/error.h"
+#include "motion/core/parts.h"
 
 namespace bipo {
 namespace {

@@ -13,8 +13,8 @@
 
 #include "bipo/error.h"
 #include "bipo/state_dict.h"
-#include "motion/error.h"
-#include "motion/zip.h"
+#include "motion/core/error.h"
+#include "motion/io/zip.h"
 
 namespace bipo {
 namespace {

@@ -6,7 +6,7 @@
 #include <set>
 
 #include "bipo/error.h"
-#include "motion/word_vectorizer.h"
+#include "motion/text/word_vectorizer.h"
 
 namespace bipo_train {
 

@@ -9,7 +9,7 @@
 #include <unordered_map>
 
 #include "bipo/error.h"
-#include "motion/npy.h"
+#include "motion/io/npy.h"
 
 namespace bipo {
 namespace {

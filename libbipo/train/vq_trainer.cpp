@@ -9,7 +9,7 @@
 
 #include "bipo/convert.h"
 #include "bipo/error.h"
-#include "motion/features.h"
+#include "motion/core/features.h"
 
 namespace bipo_train {
 

@@ -1,4 +1,4 @@
-# CTest cases of motion-humanml3d (the whole recipe runs in tests/motion/humanml3d_build_test.cpp).
+# CTest cases of motion-humanml3d (the whole recipe runs in tests/motion/data/humanml3d_build_test.cpp).
 set(H3D_TMP ${PROJECT_BINARY_DIR}/tmp/app_humanml3d)
 file(MAKE_DIRECTORY ${H3D_TMP})
 bipo_app_test(humanml3d/help COMMAND motion-humanml3d --help PASS_REGEX "--amass.*--smplh.*--index")

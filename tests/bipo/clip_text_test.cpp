@@ -3,7 +3,7 @@
 #include <catch2/catch.hpp>
 
 #include "bipo/error.h"
-#include "motion/npy.h"
+#include "motion/io/npy.h"
 #include "test_data.h"
 
 using namespace bipo;

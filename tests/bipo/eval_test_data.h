@@ -9,7 +9,7 @@
 #include <string>
 
 #include "bipo/evaluator.h"
-#include "motion/npy.h"
+#include "motion/io/npy.h"
 #include "test_data.h"
 
 namespace {

@@ -10,7 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "bipo/error.h"
-#include "motion/npy.h"
+#include "motion/io/npy.h"
 #include "eval_test_data.h"
 #include "test_data.h"
 

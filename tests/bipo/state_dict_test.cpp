@@ -3,7 +3,7 @@
 #include <catch2/catch.hpp>
 
 #include "bipo/error.h"
-#include "motion/io.h"
+#include "motion/io/file.h"
 #include "test_data.h"
 
 using namespace bipo;

@@ -7,8 +7,8 @@
 #include "bipo/clip_text.h"
 #include "bipo/error.h"
 #include "bipo/text_cache.h"
-#include "motion/clip_tokenizer.h"
-#include "motion/io.h"
+#include "motion/text/clip_tokenizer.h"
+#include "motion/io/file.h"
 #include "test_data.h"
 
 using namespace bipo;

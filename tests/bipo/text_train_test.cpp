@@ -11,7 +11,7 @@
 
 #include "bipo/error.h"
 #include "bipo/text_encoder.h"
-#include "motion/synthetic.h"
+#include "motion/data/synthetic.h"
 #include "test_data.h"
 
 using namespace bipo;

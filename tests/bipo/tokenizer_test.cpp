@@ -7,8 +7,8 @@
 #include "bipo/convert.h"
 #include "bipo/error.h"
 #include "bipo/state_dict.h"
-#include "motion/io.h"
-#include "motion/npy.h"
+#include "motion/io/file.h"
+#include "motion/io/npy.h"
 #include "test_data.h"
 
 using namespace bipo;

@@ -5,7 +5,7 @@
 #include "bipo/error.h"
 #include "bipo/generate.h"
 #include "bipo/state_dict.h"
-#include "motion/npy.h"
+#include "motion/io/npy.h"
 #include "test_data.h"
 
 using namespace bipo;

@@ -5,7 +5,7 @@
 
 #include "bipo/convert.h"
 #include "bipo/error.h"
-#include "motion/npy.h"
+#include "motion/io/npy.h"
 #include "test_data.h"
 
 using namespace bipo;

@@ -9,9 +9,9 @@
 #include "bipo/convert.h"
 #include "bipo/error.h"
 #include "bipo/state_dict.h"
-#include "motion/io.h"
-#include "motion/npy.h"
-#include "motion/parts.h"
+#include "motion/io/file.h"
+#include "motion/io/npy.h"
+#include "motion/core/parts.h"
 #include "test_data.h"
 
 using namespace bipo;

@@ -7,9 +7,9 @@
 #include <string>
 #include <vector>
 
-#include "motion/array.h"
-#include "motion/features.h"
-#include "motion/npy.h"
+#include "motion/core/array.h"
+#include "motion/core/features.h"
+#include "motion/io/npy.h"
 #include "test_data.h"
 
 namespace sample_clips {

@@ -6,8 +6,8 @@
 #include <utility>
 #include <vector>
 
-#include "motion/io.h"
-#include "motion/npy.h"
+#include "motion/io/file.h"
+#include "motion/io/npy.h"
 
 namespace test_zip {
 

@@ -1,4 +1,4 @@
-#include "motion/render.h"
+#include "motion/render/render.h"
 
 #include <catch2/catch.hpp>
 #include <cmath>
@@ -11,8 +11,8 @@
 #include <opencv2/videoio.hpp>
 #include <string>
 
-#include "motion/error.h"
-#include "motion/npy.h"
+#include "motion/core/error.h"
+#include "motion/io/npy.h"
 #include "test_data.h"
 
 using motion::FloatArray;

@@ -3,8 +3,8 @@
 
 #include <torch/torch.h>
 
-#include "motion/array.h"
-#include "motion/npy.h"
+#include "motion/core/array.h"
+#include "motion/io/npy.h"
 
 namespace bipo {
 

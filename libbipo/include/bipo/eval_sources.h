@@ -20,7 +20,7 @@
 #include "bipo/text_encoder.h"
 #include "bipo/tokenizer.h"
 #include "bipo/transformer.h"
-#include "motion/normalize.h"
+#include "motion/core/normalize.h"
 
 namespace bipo {
 

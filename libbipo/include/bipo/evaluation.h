@@ -15,10 +15,10 @@
 #include <vector>
 
 #include "bipo/evaluator.h"
-#include "motion/dataset.h"  // motion::Caption (a plain struct)
-#include "motion/metrics.h"
-#include "motion/normalize.h"
-#include "motion/word_vectorizer.h"
+#include "motion/data/dataset.h"  // motion::Caption (a plain struct)
+#include "motion/eval/metrics.h"
+#include "motion/core/normalize.h"
+#include "motion/text/word_vectorizer.h"
 
 namespace bipo {
 

@@ -17,7 +17,7 @@
 #include <vector>
 
 #include "bipo/state_dict.h"
-#include "motion/word_vectorizer.h"
+#include "motion/text/word_vectorizer.h"
 
 namespace bipo {
 

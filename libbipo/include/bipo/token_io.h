@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-#include "motion/record.h"
+#include "motion/core/record.h"
 
 namespace bipo {
 

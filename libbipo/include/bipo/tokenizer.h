@@ -20,9 +20,9 @@
 #include <vector>
 
 #include "bipo/vqvae.h"
-#include "motion/array.h"
-#include "motion/normalize.h"
-#include "motion/record.h"
+#include "motion/core/array.h"
+#include "motion/core/normalize.h"
+#include "motion/core/record.h"
 
 namespace bipo {
 

@@ -1,4 +1,4 @@
-#include "motion/render.h"
+#include "motion/render/render.h"
 
 #include <fmt/format.h>
 #include <unistd.h>
@@ -22,9 +22,9 @@
 #include <random>
 #include <sstream>
 
-#include "motion/error.h"
-#include "motion/features.h"
-#include "motion/io.h"
+#include "motion/core/error.h"
+#include "motion/core/features.h"
+#include "motion/io/file.h"
 
 namespace motion {
 namespace {

@@ -17,7 +17,7 @@
 
 #include "bipo/evaluation.h"
 #include "bipo/evaluator.h"
-#include "motion/normalize.h"
+#include "motion/core/normalize.h"
 
 namespace bipo_train {
 

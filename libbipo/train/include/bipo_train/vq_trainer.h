@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "bipo/tokenizer.h"
-#include "motion/array.h"
+#include "motion/core/array.h"
 
 namespace bipo_train {
 

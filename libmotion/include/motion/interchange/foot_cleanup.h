@@ -1,0 +1,32 @@
+// Foot-contact cleanup: pins the feet while they are in contact with a two-bone IK on each leg,
+// blended in and out, and the foot-skating measure used to judge it.
+#pragma once
+
+#include "motion/core/array.h"
+#include "motion/core/skeleton.h"
+
+namespace motion {
+
+struct FootCleanupOptions {
+  int blend_frames = 4;          // frames over which the correction fades in and out
+  double threshold = 0.002;      // contact = squared displacement per frame < threshold (m^2)
+  void validate() const;
+};
+
+// Contacts [T, 4] in {0, 1}: (left ankle, left foot, right ankle, right foot), from joint
+// motion as HumanML3D's feature pipeline defines them; the last frame repeats the one before.
+DoubleArray contacts_from_joints(const Skeleton& skel, const DoubleArray& joints, double threshold = 0.002);
+// Contacts from features [N, D]: the last four dims, thresholded at 0.5 (so predicted soft
+// contacts work too).
+DoubleArray contacts_from_features(const FloatArray& features);
+
+// joints [T, J, 3] -> cleaned joints. During each contact run of a foot joint its horizontal
+// position is held at the run's mean; the other foot joint moves rigidly with it, the knee is
+// re-solved by two-bone IK in the leg's own bending plane, bone lengths are kept.
+DoubleArray fix_feet(const Skeleton& skel, const DoubleArray& joints, const DoubleArray& contacts,
+                     const FootCleanupOptions& opt = {});
+
+// Mean horizontal speed (cm/s) of the foot joints over the frames where they are in contact.
+double foot_skating_cm_s(const Skeleton& skel, const DoubleArray& joints, const DoubleArray& contacts, double fps);
+
+}  // namespace motion

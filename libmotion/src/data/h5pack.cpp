@@ -1,0 +1,333 @@
+#include "motion/data/h5pack.h"
+
+#include <fmt/format.h>
+#include <hdf5.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <set>
+
+#include "motion/core/error.h"
+#include "motion/io/npy.h"
+
+namespace motion {
+namespace {
+
+constexpr const char* kPackMagic = "bipo-motion dataset pack";
+
+// Owns an HDF5 id and closes it with the matching H5?close.
+class Handle {
+ public:
+  Handle(hid_t id, herr_t (*close)(hid_t)) : id_(id), close_(close) {}
+  ~Handle() {
+    if (id_ >= 0) close_(id_);
+  }
+  Handle(Handle&& o) noexcept : id_(o.id_), close_(o.close_) { o.id_ = -1; }
+  Handle(const Handle&) = delete;
+  Handle& operator=(const Handle&) = delete;
+  operator hid_t() const { return id_; }
+  bool ok() const { return id_ >= 0; }
+
+ private:
+  hid_t id_;
+  herr_t (*close_)(hid_t);
+};
+
+// Silences HDF5's own error stack printing while a pack function runs.
+class QuietHdf5 {
+ public:
+  QuietHdf5() {
+    H5Eget_auto2(H5E_DEFAULT, &func_, &data_);
+    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  }
+  ~QuietHdf5() { H5Eset_auto2(H5E_DEFAULT, func_, data_); }
+
+ private:
+  H5E_auto2_t func_ = nullptr;
+  void* data_ = nullptr;
+};
+
+struct Ctx {
+  std::string path;
+  void check(herr_t r, const std::string& what) const {
+    if (r < 0) throw Error(fmt::format("'{}': HDF5: {} failed", path, what));
+  }
+  hid_t check_id(hid_t id, const std::string& what) const {
+    if (id < 0) throw Error(fmt::format("'{}': HDF5: {} failed", path, what));
+    return id;
+  }
+};
+
+Handle string_type() {
+  Handle t(H5Tcopy(H5T_C_S1), H5Tclose);
+  H5Tset_size(t, H5T_VARIABLE);
+  H5Tset_cset(t, H5T_CSET_UTF8);
+  return t;
+}
+
+void write_array(const Ctx& c, hid_t file, const char* name, hid_t type, const std::vector<hsize_t>& dims,
+                 const void* data) {
+  Handle space(c.check_id(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr),
+                          fmt::format("creating the dataspace of /{}", name)),
+               H5Sclose);
+  Handle ds(c.check_id(H5Dcreate2(file, name, type, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT),
+                       fmt::format("creating /{}", name)),
+            H5Dclose);
+  const bool empty = std::any_of(dims.begin(), dims.end(), [](hsize_t d) { return d == 0; });
+  if (!empty) c.check(H5Dwrite(ds, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data), fmt::format("writing /{}", name));
+}
+
+void write_strings(const Ctx& c, hid_t file, const char* name, const std::vector<std::string>& s) {
+  std::vector<const char*> p;
+  for (const auto& x : s) p.push_back(x.c_str());
+  Handle t = string_type();
+  write_array(c, file, name, t, {s.size()}, p.data());
+}
+
+void write_attr(const Ctx& c, hid_t obj, const char* name, hid_t type, const void* value) {
+  Handle space(H5Screate(H5S_SCALAR), H5Sclose);
+  Handle a(c.check_id(H5Acreate2(obj, name, type, space, H5P_DEFAULT, H5P_DEFAULT),
+                      fmt::format("creating attribute {}", name)),
+           H5Aclose);
+  c.check(H5Awrite(a, type, value), fmt::format("writing attribute {}", name));
+}
+
+void write_attr_string(const Ctx& c, hid_t obj, const char* name, const std::string& v) {
+  Handle t = string_type();
+  const char* p = v.c_str();
+  write_attr(c, obj, name, t, &p);
+}
+
+// ---- reading ----
+
+Handle open_dataset(const Ctx& c, hid_t file, const char* name) {
+  if (H5Lexists(file, name, H5P_DEFAULT) <= 0)
+    throw Error(fmt::format("'{}': not a dataset pack: /{} is missing", c.path, name));
+  return Handle(c.check_id(H5Dopen2(file, name, H5P_DEFAULT), fmt::format("opening /{}", name)), H5Dclose);
+}
+
+std::vector<hsize_t> dims_of(const Ctx& c, hid_t ds, const char* name) {
+  Handle space(c.check_id(H5Dget_space(ds), fmt::format("reading the shape of /{}", name)), H5Sclose);
+  const int n = H5Sget_simple_extent_ndims(space);
+  if (n < 0) throw Error(fmt::format("'{}': HDF5: reading the shape of /{} failed", c.path, name));
+  std::vector<hsize_t> d(n);
+  H5Sget_simple_extent_dims(space, d.data(), nullptr);
+  return d;
+}
+
+template <typename T>
+std::vector<T> read_numeric(const Ctx& c, hid_t file, const char* name, hid_t mem_type, int ndim,
+                            std::vector<hsize_t>* dims_out = nullptr) {
+  Handle ds = open_dataset(c, file, name);
+  const auto dims = dims_of(c, ds, name);
+  if (static_cast<int>(dims.size()) != ndim)
+    throw Error(fmt::format("'{}': /{}: expected {} dimension(s), got {}", c.path, name, ndim, dims.size()));
+  size_t n = 1;
+  for (auto d : dims) n *= d;
+  std::vector<T> out(n);
+  if (n) c.check(H5Dread(ds, mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()), fmt::format("reading /{}", name));
+  if (dims_out) *dims_out = dims;
+  return out;
+}
+
+std::vector<std::string> read_strings(const Ctx& c, hid_t file, const char* name) {
+  Handle ds = open_dataset(c, file, name);
+  const auto dims = dims_of(c, ds, name);
+  if (dims.size() != 1) throw Error(fmt::format("'{}': /{}: expected a list of strings", c.path, name));
+  Handle t = string_type();
+  std::vector<char*> p(dims[0], nullptr);
+  std::vector<std::string> out;
+  if (p.empty()) return out;
+  c.check(H5Dread(ds, t, H5S_ALL, H5S_ALL, H5P_DEFAULT, p.data()), fmt::format("reading /{}", name));
+  for (char* s : p) out.emplace_back(s ? s : "");
+  Handle space(H5Dget_space(ds), H5Sclose);
+  H5Dvlen_reclaim(t, space, H5P_DEFAULT, p.data());
+  return out;
+}
+
+bool has_attr(hid_t obj, const char* name) { return H5Aexists(obj, name) > 0; }
+
+std::string read_attr_string(const Ctx& c, hid_t obj, const char* name) {
+  if (!has_attr(obj, name)) throw Error(fmt::format("'{}': not a dataset pack: no '{}' attribute", c.path, name));
+  Handle a(c.check_id(H5Aopen(obj, name, H5P_DEFAULT), fmt::format("opening attribute {}", name)), H5Aclose);
+  Handle ft(H5Aget_type(a), H5Tclose);
+  if (H5Tget_class(ft) != H5T_STRING || H5Tis_variable_str(ft) <= 0)
+    throw Error(fmt::format("'{}': attribute '{}' is not a string", c.path, name));
+  Handle t = string_type();
+  char* p = nullptr;
+  c.check(H5Aread(a, t, &p), fmt::format("reading attribute {}", name));
+  std::string s = p ? p : "";
+  Handle space(H5Aget_space(a), H5Sclose);
+  H5Dvlen_reclaim(t, space, H5P_DEFAULT, &p);
+  return s;
+}
+
+template <typename T>
+T read_attr_num(const Ctx& c, hid_t obj, const char* name, hid_t mem_type) {
+  if (!has_attr(obj, name)) throw Error(fmt::format("'{}': not a dataset pack: no '{}' attribute", c.path, name));
+  Handle a(c.check_id(H5Aopen(obj, name, H5P_DEFAULT), fmt::format("opening attribute {}", name)), H5Aclose);
+  T v{};
+  c.check(H5Aread(a, mem_type, &v), fmt::format("reading attribute {}", name));
+  return v;
+}
+
+std::set<std::string> read_id_set(const std::string& file) {
+  std::set<std::string> s;
+  std::ifstream in(file);
+  for (std::string line; std::getline(in, line);) {
+    while (!line.empty() && std::isspace(static_cast<unsigned char>(line.back()))) line.pop_back();
+    if (!line.empty()) s.insert(line);
+  }
+  return s;
+}
+
+}  // namespace
+
+FloatArray DatasetPack::clip(int64_t i) const {
+  const int64_t d = feature_dim(), b = offsets.at(i), n = length(i);
+  FloatArray out({n, d});
+  std::copy_n(features.ptr() + b * d, n * d, out.ptr());
+  return out;
+}
+
+std::vector<int64_t> DatasetPack::split_indices(const std::string& split) const {
+  std::vector<int64_t> out;
+  if (split != "train" && split != "val" && split != "test" && split != "train_val" && split != "all")
+    throw Error(fmt::format("'{}': unknown split '{}' (expected train, val, test, train_val or all)",
+                            source, split));
+  for (int64_t i = 0; i < n_clips(); ++i) {
+    const auto& s = splits[i];
+    if (split == "all" || s == split || (split == "train_val" && (s == "train" || s == "val")))
+      out.push_back(i);
+  }
+  return out;
+}
+
+void write_pack(const Dataset& ds, const std::string& path, const std::string& split) {
+  const auto ids = ds.split_ids(split);
+  if (ids.empty()) throw Error(fmt::format("'{}': split '{}' has no clips to pack", ds.root(), split));
+  std::set<std::string> sets[3];
+  const char* kNames[3] = {"train", "val", "test"};
+  for (int k = 0; k < 3; ++k) sets[k] = read_id_set(fmt::format("{}/{}.txt", ds.root(), kNames[k]));
+
+  std::vector<float> rows;
+  std::vector<int64_t> offsets = {0}, lengths, cap_offsets = {0};
+  std::vector<std::string> splits, caption_lines;
+  int64_t dim = -1;
+  for (const auto& id : ids) {
+    const auto f = ds.features(id);  // [N, D]
+    const std::string what = fmt::format("'{}/new_joint_vecs/{}.npy'", ds.root(), id);
+    if (f.ndim() != 2 || f.dim(0) < 1 || (dim >= 0 && f.dim(1) != dim))
+      throw Error(fmt::format("{}: expected features [N, {}], got {}", what,
+                              dim >= 0 ? std::to_string(dim) : "D", shape_str(f.shape)));
+    dim = f.dim(1);
+    for (int64_t i = 0; i < f.numel(); ++i)
+      if (!std::isfinite(f.data[i]))
+        throw Error(fmt::format("{}: non-finite value {} at frame {}", what, f.data[i], i / dim));
+    rows.insert(rows.end(), f.data.begin(), f.data.end());
+    offsets.push_back(offsets.back() + f.dim(0));
+    lengths.push_back(f.dim(0));
+    std::string s;
+    for (int k = 0; k < 3 && s.empty(); ++k)
+      if (sets[k].count(id)) s = kNames[k];
+    splits.push_back(s);
+    for (const auto& c : ds.captions(id)) caption_lines.push_back(format_caption_line(c));
+    cap_offsets.push_back(static_cast<int64_t>(caption_lines.size()));
+  }
+
+  QuietHdf5 quiet;
+  const std::string tmp = fmt::format("{}.tmp.{}", path, static_cast<long>(getpid()));
+  const Ctx c{path};
+  try {
+    Handle file(c.check_id(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT),
+                           "creating the file"),
+                H5Fclose);
+    write_attr_string(c, file, "magic", kPackMagic);
+    const int version = kPackVersion, fdim = static_cast<int>(dim);
+    const double fps = ds.fps();
+    write_attr(c, file, "version", H5T_NATIVE_INT, &version);
+    write_attr(c, file, "feature_dim", H5T_NATIVE_INT, &fdim);
+    write_attr(c, file, "fps", H5T_NATIVE_DOUBLE, &fps);
+    write_attr_string(c, file, "source", ds.root());
+    const hsize_t n = ids.size();
+    write_array(c, file, "features", H5T_NATIVE_FLOAT, {static_cast<hsize_t>(offsets.back()), static_cast<hsize_t>(dim)}, rows.data());
+    write_array(c, file, "offsets", H5T_NATIVE_INT64, {n + 1}, offsets.data());
+    write_array(c, file, "lengths", H5T_NATIVE_INT64, {n}, lengths.data());
+    write_strings(c, file, "names", ids);
+    write_strings(c, file, "split", splits);
+    write_array(c, file, "caption_offsets", H5T_NATIVE_INT64, {n + 1}, cap_offsets.data());
+    write_strings(c, file, "captions", caption_lines);
+    if (ds.has_stats()) {
+      const auto mean = read_npy_f32(ds.mean_path()), sd = read_npy_f32(ds.std_path());
+      if (mean.shape != Shape{dim} || sd.shape != Shape{dim})
+        throw Error(fmt::format("'{}': Mean.npy/Std.npy: expected shape ({},), got {} and {}", ds.root(), dim,
+                                shape_str(mean.shape), shape_str(sd.shape)));
+      write_array(c, file, "mean", H5T_NATIVE_FLOAT, {static_cast<hsize_t>(dim)}, mean.ptr());
+      write_array(c, file, "std", H5T_NATIVE_FLOAT, {static_cast<hsize_t>(dim)}, sd.ptr());
+    }
+    c.check(H5Fflush(file, H5F_SCOPE_GLOBAL), "flushing");
+  } catch (...) {
+    std::remove(tmp.c_str());
+    throw;
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    std::remove(tmp.c_str());
+    throw Error(fmt::format("'{}': cannot rename the temporary file", path));
+  }
+}
+
+DatasetPack read_pack(const std::string& path) {
+  QuietHdf5 quiet;
+  const Ctx c{path};
+  if (H5Fis_hdf5(path.c_str()) <= 0) {
+    std::ifstream probe(path);
+    if (!probe) throw Error(fmt::format("'{}': no such file", path));
+    throw Error(fmt::format("'{}': not an HDF5 file", path));
+  }
+  Handle file(c.check_id(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), "opening the file"), H5Fclose);
+  if (read_attr_string(c, file, "magic") != kPackMagic)
+    throw Error(fmt::format("'{}': not a dataset pack (wrong magic attribute)", path));
+  const int version = read_attr_num<int>(c, file, "version", H5T_NATIVE_INT);
+  if (version < 1 || version > kPackVersion)
+    throw Error(fmt::format("'{}': Unsupported dataset pack version {}.", path, version));
+  DatasetPack p;
+  p.source = read_attr_string(c, file, "source");
+  p.fps = read_attr_num<double>(c, file, "fps", H5T_NATIVE_DOUBLE);
+  std::vector<hsize_t> fdims;
+  p.features.data = read_numeric<float>(c, file, "features", H5T_NATIVE_FLOAT, 2, &fdims);
+  p.features.shape = {static_cast<int64_t>(fdims[0]), static_cast<int64_t>(fdims[1])};
+  p.offsets = read_numeric<int64_t>(c, file, "offsets", H5T_NATIVE_INT64, 1);
+  p.names = read_strings(c, file, "names");
+  p.splits = read_strings(c, file, "split");
+  const auto cap_off = read_numeric<int64_t>(c, file, "caption_offsets", H5T_NATIVE_INT64, 1);
+  const auto caps = read_strings(c, file, "captions");
+  const size_t n = p.names.size();
+  // Validate the index structure so that clip(i) can never read out of bounds.
+  if (p.offsets.size() != n + 1 || p.splits.size() != n || cap_off.size() != n + 1)
+    throw Error(fmt::format("'{}': inconsistent pack: {} names, {} offsets, {} split labels, {} caption offsets",
+                            path, n, p.offsets.size(), p.splits.size(), cap_off.size()));
+  if (p.offsets[0] != 0 || p.offsets[n] != p.features.shape[0] || cap_off[0] != 0 ||
+      cap_off[n] != static_cast<int64_t>(caps.size()))
+    throw Error(fmt::format("'{}': inconsistent pack: offsets end at {}, features have {} rows", path,
+                            p.offsets[n], p.features.shape[0]));
+  for (size_t i = 0; i < n; ++i)
+    if (p.offsets[i + 1] < p.offsets[i] || cap_off[i + 1] < cap_off[i])
+      throw Error(fmt::format("'{}': inconsistent pack: offsets decrease at clip {} ('{}')", path, i, p.names[i]));
+  p.captions.resize(n);
+  for (size_t i = 0; i < n; ++i)
+    for (int64_t k = cap_off[i]; k < cap_off[i + 1]; ++k)
+      p.captions[i].push_back(parse_caption_line(caps[k], fmt::format("'{}': clip '{}'", path, p.names[i])));
+  if (H5Lexists(file, "mean", H5P_DEFAULT) > 0) {
+    p.mean.data = read_numeric<float>(c, file, "mean", H5T_NATIVE_FLOAT, 1);
+    p.std.data = read_numeric<float>(c, file, "std", H5T_NATIVE_FLOAT, 1);
+    p.mean.shape = {static_cast<int64_t>(p.mean.data.size())};
+    p.std.shape = {static_cast<int64_t>(p.std.data.size())};
+  }
+  return p;
+}
+
+}  // namespace motion

@@ -1,0 +1,132 @@
+#include "motion/data/h5pack.h"
+
+#include <catch2/catch.hpp>
+#include <hdf5.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "motion/core/error.h"
+#include "motion/io/npy.h"
+#include "test_data.h"
+
+using namespace motion;
+using Catch::Matchers::Contains;
+
+namespace {
+
+// A tiny dataset folder: three clips of [n, 5] features, captions, split files and stats.
+std::string make_dataset(const std::string& name) {
+  const std::string root = bipo_test::temp_dir(name);
+  std::filesystem::create_directories(root + "/new_joint_vecs");
+  std::filesystem::create_directories(root + "/texts");
+  const char* ids[] = {"000001", "000002", "M000001"};
+  for (int c = 0; c < 3; ++c) {
+    FloatArray f({c + 2, 5});
+    for (int64_t i = 0; i < f.numel(); ++i) f.data[i] = 0.25f * i + 10 * c;
+    write_npy(root + "/new_joint_vecs/" + ids[c] + ".npy", f);
+  }
+  { std::ofstream(root + "/texts/000001.txt") << "a person walks left.#a/DET person/NOUN walk/VERB#0.0#0.0\nturns#turn/VERB#1.5#3.0\n"; }
+  { std::ofstream(root + "/texts/M000001.txt") << "a person walks right.#a/DET person/NOUN walk/VERB#nan#nan\n"; }
+  { std::ofstream(root + "/train.txt") << "000001\nM000001\n"; }
+  { std::ofstream(root + "/test.txt") << "000002\n"; }
+  { std::ofstream(root + "/all.txt") << "000001\n000002\nM000001\n"; }
+  write_npy(root + "/Mean.npy", FloatArray({5}, {1, 2, 3, 4, 5}));
+  write_npy(root + "/Std.npy", FloatArray({5}, {1, 1, 2, 2, 3}));
+  return root;
+}
+
+void set_version_attr(const std::string& path, int v) {
+  const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+  REQUIRE(f >= 0);
+  const hid_t a = H5Aopen(f, "version", H5P_DEFAULT);
+  REQUIRE(a >= 0);
+  H5Awrite(a, H5T_NATIVE_INT, &v);
+  H5Aclose(a);
+  H5Fclose(f);
+}
+
+}  // namespace
+
+TEST_CASE("dataset pack round trip", "[h5pack]") {
+  const std::string root = make_dataset("h5pack_rt");
+  const Dataset ds(root);
+  const std::string path = root + "/pack.h5";
+  write_pack(ds, path);
+  const auto p = read_pack(path);
+  REQUIRE(p.n_clips() == 3);
+  CHECK(p.names == std::vector<std::string>{"000001", "000002", "M000001"});
+  CHECK(p.splits == std::vector<std::string>{"train", "test", "train"});
+  CHECK(p.offsets == std::vector<int64_t>{0, 2, 5, 9});
+  CHECK(p.features.shape == Shape{9, 5});
+  CHECK(p.feature_dim() == 5);
+  CHECK(p.fps == 20.0);
+  CHECK(p.source == root);
+  for (int64_t i = 0; i < 3; ++i) {
+    const auto want = ds.features(p.names[i]);
+    CHECK(p.clip(i).shape == want.shape);
+    CHECK(p.clip(i).data == want.data);
+  }
+  REQUIRE(p.captions[0].size() == 2);
+  CHECK(p.captions[0][0].text == "a person walks left.");
+  CHECK(p.captions[0][1].start == 1.5);
+  CHECK(p.captions[1].empty());
+  CHECK(p.captions[2][0].tokens == std::vector<std::string>{"a/DET", "person/NOUN", "walk/VERB"});
+  CHECK(p.mean.data == std::vector<float>{1, 2, 3, 4, 5});
+  CHECK(p.std.data == std::vector<float>{1, 1, 2, 2, 3});
+  CHECK(p.split_indices("train") == std::vector<int64_t>{0, 2});
+  CHECK(p.split_indices("train_val") == std::vector<int64_t>{0, 2});
+  CHECK(p.split_indices("test") == std::vector<int64_t>{1});
+  CHECK(p.split_indices("all").size() == 3);
+  CHECK_THROWS_WITH(p.split_indices("dev"), Contains("unknown split 'dev'"));
+
+  write_pack(ds, root + "/train.h5", "train");
+  CHECK(read_pack(root + "/train.h5").names == std::vector<std::string>{"000001", "M000001"});
+}
+
+TEST_CASE("dataset pack rejects unknown versions and other files", "[h5pack][versioning]") {
+  const std::string root = make_dataset("h5pack_bad");
+  const std::string path = root + "/pack.h5";
+  write_pack(Dataset(root), path);
+  set_version_attr(path, 2);
+  CHECK_THROWS_WITH(read_pack(path), "'" + path + "': Unsupported dataset pack version 2.");
+  CHECK_THROWS_WITH(read_pack(root + "/nope.h5"), "'" + root + "/nope.h5': no such file");
+  CHECK_THROWS_WITH(read_pack(root + "/train.txt"), "'" + root + "/train.txt': not an HDF5 file");
+}
+
+TEST_CASE("dataset pack leaves no file on a bad clip", "[h5pack]") {
+  const std::string root = make_dataset("h5pack_nan");
+  FloatArray f({2, 5});
+  f.data[7] = std::nanf("");
+  write_npy(root + "/new_joint_vecs/000002.npy", f);
+  CHECK_THROWS_WITH(write_pack(Dataset(root), root + "/pack.h5"),
+                    Contains("/new_joint_vecs/000002.npy': non-finite value nan at frame 1"));
+  CHECK_FALSE(std::filesystem::exists(root + "/pack.h5"));
+  write_npy(root + "/new_joint_vecs/000002.npy", FloatArray({2, 6}));
+  CHECK_THROWS_WITH(write_pack(Dataset(root), root + "/pack.h5"), Contains("expected features [N, 5], got (2, 6)"));
+}
+
+TEST_CASE("dataset pack version 1 file stays readable", "[h5pack][versioning]") {
+  const auto p = read_pack(bipo_test::source_dir() + "/tests/data/versioning/dataset_pack_v1.h5");
+  CHECK(p.names == std::vector<std::string>{"000001", "000002", "M000001"});
+  CHECK(p.offsets == std::vector<int64_t>{0, 2, 5, 9});
+  CHECK(p.clip(2).data[3] == 20.75f);
+  CHECK(p.captions[0][1].text == "turns");
+}
+
+TEST_CASE("generate dataset pack version files", "[.generate]") {
+  const std::string root = make_dataset("h5pack_gen");
+  write_pack(Dataset(root), bipo_test::source_dir() + "/tests/data/versioning/dataset_pack_v1.h5");
+}
+
+TEST_CASE("dataset pack of the HumanML3D samples", "[h5pack][data]") {
+  const Dataset ds(bipo_test::data_path("humanml3d-samples"));
+  const std::string path = bipo_test::temp_dir("h5pack_samples") + "/samples.h5";
+  write_pack(ds, path);
+  const auto p = read_pack(path);
+  CHECK(p.names == std::vector<std::string>{"011673", "012314", "M010655"});
+  CHECK(p.splits == std::vector<std::string>{"test", "train", "train"});
+  CHECK(p.features.shape == Shape{199 + 170 + 128, 263});
+  CHECK(p.clip(1).data == ds.features("012314").data);
+  CHECK(p.mean.shape == Shape{263});
+}

@@ -1,0 +1,56 @@
+#include "motion/interchange/foot_cleanup.h"
+
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+
+#include "motion/io/npy.h"
+#include "test_data.h"
+
+using namespace motion;
+
+TEST_CASE("fix_feet lowers foot skating and keeps bone lengths on the samples", "[feet][golden]") {
+  const auto& skel = Skeleton::t2m();
+  const auto root = bipo_test::data_path("humanml3d-samples");
+  int n = 0;
+  for (const auto& e : std::filesystem::directory_iterator(root + "/new_joints")) {
+    const std::string id = e.path().stem().string();
+    INFO(id);
+    const DoubleArray joints = read_npy_f64(e.path().string());
+    const FloatArray feats = read_npy_f32(root + "/new_joint_vecs/" + id + ".npy");
+    const DoubleArray contacts = contacts_from_features(feats);
+    REQUIRE(contacts.dim(0) == joints.dim(0));
+    const DoubleArray fixed = fix_feet(skel, joints, contacts);
+    const double before = foot_skating_cm_s(skel, joints, contacts, 20.0);
+    const double after = foot_skating_cm_s(skel, fixed, contacts, 20.0);
+    CHECK(after < 0.5 * before);
+    for (int64_t t = 0; t < joints.dim(0); ++t)
+      for (int j = 1; j < 22; ++j) {
+        auto len = [&](const DoubleArray& a) {
+          const double* p = a.ptr() + (t * 22 + j) * 3;
+          const double* q = a.ptr() + (t * 22 + skel.parents[j]) * 3;
+          return std::sqrt((p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]) + (p[2] - q[2]) * (p[2] - q[2]));
+        };
+        REQUIRE(len(fixed) == Approx(len(joints)).margin(1e-6));
+      }
+    // Joints outside the legs never move.
+    for (int64_t t = 0; t < joints.dim(0); ++t)
+      for (int j : {0, 3, 6, 9, 12, 15, 16, 17, 20, 21})
+        for (int k = 0; k < 3; ++k)
+          REQUIRE(fixed.data[static_cast<size_t>((t * 22 + j) * 3 + k)] == joints.data[static_cast<size_t>((t * 22 + j) * 3 + k)]);
+    ++n;
+  }
+  CHECK(n >= 3);
+}
+
+TEST_CASE("contacts_from_joints follows the feature pipeline threshold", "[feet]") {
+  const auto& skel = Skeleton::t2m();
+  DoubleArray j({3, 22, 3});
+  // Left ankle moves 0.05 m per frame (0.0025 m^2 > 0.002): no contact; all else still.
+  for (int t = 0; t < 3; ++t) j.data[static_cast<size_t>((t * 22 + 7) * 3)] = 0.05 * t;
+  const DoubleArray c = contacts_from_joints(skel, j);
+  CHECK(c.data[0] == 0.0);  // left ankle
+  CHECK(c.data[1] == 1.0);  // left foot
+  CHECK(c.data[2] == 1.0);
+  CHECK(c.data[8] == c.data[4]);  // last frame repeats
+}
