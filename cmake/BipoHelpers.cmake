@@ -1,5 +1,6 @@
 # bipo_add_app(<name> [TORCH] [SOURCES extra.cpp ...])
-# Adds the executable apps/<name>/<name>.cpp, linked with apps/common. TORCH links libbipo.
+# Adds the executable apps/<name>/<name>.cpp, linked with apps/common. TORCH links libbipo and
+# apps/common/bipo (app_bipo); TRAIN also links bipo_train.
 function(bipo_add_app name)
   cmake_parse_arguments(ARG "TORCH;TRAIN" "" "SOURCES" ${ARGN})
   if((ARG_TORCH OR ARG_TRAIN) AND NOT BIPO_WITH_TORCH)
@@ -8,7 +9,7 @@ function(bipo_add_app name)
   add_executable(${name} ${CMAKE_CURRENT_SOURCE_DIR}/${name}.cpp ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE app_common)
   if(ARG_TORCH OR ARG_TRAIN)
-    target_link_libraries(${name} PRIVATE bipo)
+    target_link_libraries(${name} PRIVATE app_bipo)
     target_precompile_headers(${name} REUSE_FROM bipo_pch)
   endif()
   if(ARG_TRAIN)

@@ -19,21 +19,21 @@ CLI::Option* add_output(CLI::App& cli, CommonOptions& o) {
 }
 
 CLI::Option* add_model(CLI::App& cli, CommonOptions& o) {
-  return cli.add_option("--model", o.model, "Model checkpoint (.safetensors)")
+  return cli.add_option("-m,--model", o.model, "Model checkpoint (.safetensors)")
       ->type_name("FILE")
       ->check(CLI::ExistingFile);
 }
 
 CLI::Option* add_device(CLI::App& cli, CommonOptions& o) {
-  return cli.add_option("--device", o.device, "Compute device: cpu, cuda or cuda:N")
+  return cli.add_option("--device", o.device, "Compute device: cpu, cuda, cuda:N or auto (cuda when there is one)")
       ->type_name("DEVICE")
       ->check(CLI::Validator(
           [](std::string& s) -> std::string {
-            if (s == "cpu" || s == "cuda") return "";
+            if (s == "cpu" || s == "cuda" || s == "auto") return "";
             if (s.rfind("cuda:", 0) == 0 && s.size() > 5 &&
                 s.find_first_not_of("0123456789", 5) == std::string::npos)
               return "";
-            return "expected cpu, cuda or cuda:N, got '" + s + "'";
+            return "bad device '" + s + "' (expected cpu, cuda, cuda:N or auto)";
           },
           "DEVICE"));
 }

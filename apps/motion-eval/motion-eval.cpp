@@ -1,4 +1,5 @@
 // motion-eval: the T2M evaluation protocol on a dataset split, printed as the paper's Table 1.
+// An adapter over bipo::make_eval_method and bipo::evaluate_* (bipo/eval_sources.h, evaluation.h).
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
@@ -6,7 +7,6 @@
 #include <chrono>
 #include <filesystem>
 #include <memory>
-#include <nlohmann/json.hpp>
 
 #include "common/app.h"
 #include "bipo/error.h"
@@ -14,53 +14,8 @@
 #include "bipo/evaluation.h"
 #include "bipo/model.h"
 #include "motion/io/file.h"
-#include "motion/io/npy.h"
 
 namespace {
-
-std::string file_name(const std::string& p) { return std::filesystem::path(p).filename().string(); }
-
-// The method under evaluation and its JSON header fields (', "model": ...').
-std::pair<std::unique_ptr<bipo::MotionSource>, std::string> make_source(
-    const std::string& task, const std::string& model_path, const std::string& tokenizer_path,
-    std::string text_spec, const motion::Normalizer& norm, uint64_t seed, bool refine,
-    const std::string& label) {
-  bipo::SampleOptions so;  // the protocol: categorical, temperature 1, no top-k, refinement on
-  so.seed = seed;
-  so.refine = refine;
-  const std::string how = refine ? "" : ", no refinement";
-  if (task == "recon") {
-    std::shared_ptr<bipo::Tokenizer> tok;
-    if (tokenizer_path.empty() && !model_path.empty())
-      tok = bipo::load_model(model_path).tokenizer;
-    else
-      tok = std::make_shared<bipo::Tokenizer>(bipo::Tokenizer::load(
-          tokenizer_path.empty() ? bipo::default_tokenizer_path() : tokenizer_path));
-    const std::string name =
-        label.empty() ? fmt::format("BiPO tokenizer reconstruction ({})", tok->hash()) : label;
-    return {std::make_unique<bipo::ReconSource>(name, tok, norm),
-            fmt::format(R"(, "tokenizer": "{}")", tok->hash())};
-  }
-  auto model = bipo::load_model(model_path, tokenizer_path);
-  if (text_spec.empty()) text_spec = model.text_encoder();
-  std::shared_ptr<bipo::TextEncoder> text = bipo::make_text_encoder(text_spec);
-  const auto rec = model.meta.find("text_encoder_hash");
-  if (rec != model.meta.end() && !rec->second.empty() && rec->second != text->hash())
-    fmt::print(stderr, "motion-eval: warning: the model was trained with text encoder {}, '{}' is {}\n",
-               rec->second, text_spec, text->hash());
-  const std::string mname = file_name(model.path);
-  const std::string extra = fmt::format(R"(, "model": {}, "tokenizer": "{}", "text_encoder": {})",
-                                        nlohmann::json(mname).dump(), model.tokenizer->hash(),
-                                        nlohmann::json(text->name()).dump());
-  const std::string method = task == "t2m" ? "BiPO" : "BiPO " + task;
-  const std::string name = label.empty() ? fmt::format("{} (ours, {}{})", method, mname, how) : label;
-  if (task == "t2m")
-    return {std::make_unique<bipo::T2MSource>(name, model.transformer, model.tokenizer, text, norm, so),
-            extra};
-  return {std::make_unique<bipo::EditSource>(name, bipo::parse_edit_task(task), model.transformer,
-                                             model.tokenizer, text, norm, so),
-          extra};
-}
 
 int eval_main(int argc, char** argv) {
   CLI::App cli{"Evaluates motions with the T2M evaluator and prints the paper's Table 1 layout "
@@ -132,18 +87,7 @@ int eval_main(int argc, char** argv) {
   if (std_path.empty()) std_path = (std::filesystem::path(data) / "Std.npy").string();
 
   auto evaluator = bipo::load_evaluator(evaluator_path);
-  motion::WordVectors wv;
-  if (!glove.empty()) {
-    wv = motion::WordVectors::load(glove, glove_prefix);
-  } else if (auto stored = bipo::read_evaluator_word_vectors(evaluator_path)) {
-    wv = std::move(*stored);
-  } else {
-    throw bipo::Error(fmt::format("'{}' stores no word vectors: pass the GloVe folder with --glove",
-                                  evaluator_path));
-  }
-  if (wv.dim() != evaluator->config().dim_word)
-    throw bipo::Error(fmt::format("word vectors are {}-d but the evaluator expects {}-d", wv.dim(),
-                                  evaluator->config().dim_word));
+  const auto wv = bipo::evaluation_word_vectors(evaluator_path, glove, glove_prefix, evaluator->config().dim_word);
   const auto norm = motion::Normalizer::load(mean_path, std_path);
   const auto clips = bipo::load_eval_clips(data, opt.set, evaluator->config().dim_pose);
   fmt::print(stderr, "motion-eval: {} items in split '{}' ({} batches of {})\n", clips.size(),
@@ -154,8 +98,10 @@ int eval_main(int argc, char** argv) {
   std::string extra;  // model, tokenizer and text encoder for the JSON header
   if (!real_only) {
     bipo::keep_freed_memory();
-    std::tie(source, extra) =
-        make_source(task, model_path, tokenizer_path, text_encoder, norm, opt.seed, !no_refine, label);
+    auto method = bipo::make_eval_method(task, model_path, tokenizer_path, text_encoder, norm, opt.seed, !no_refine,
+                                         label, [](const std::string& m) { app::warn("{}", m); });
+    source = std::move(method.source);
+    extra = method.json_fields;
     if (opt.mm && task != "t2m") {
       fmt::print(stderr, "motion-eval: MultiModality is for t2m only: off for task '{}'\n", task);
       opt.mm = false;

@@ -5,7 +5,9 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cstdio>
+#include <thread>
 
 #include "common/app.h"
 #include "common/args.h"
@@ -54,34 +56,34 @@ int run_clip(const std::string& family, double seconds, uint64_t seed, bool mirr
 
 int main(int argc, char** argv) {
   return app::run("motion-synth", [&]() -> int {
-    CLI::App cli{
-        "Builds the synthetic text-motion dataset (HumanML3D layout), or writes one synthetic "
-        "clip's joints [T, 22, 3] with --family."};
+    auto cli = app::make_cli("motion-synth",
+                             "Builds the synthetic text-motion dataset (HumanML3D layout), or writes one synthetic "
+                             "clip's joints [T, 22, 3] with --family.",
+                             "motion-synth -o data/synthetic --mirror\n"
+                             "  motion-synth --family walk --seconds 4 --seed 1 | motion-features | motion-render -o walk.mp4");
     std::string out = "-", family, text_out;
-    int n_clips = 3000, threads = 2;
+    int n_clips = 3000;
     app::CommonOptions common;
     double seconds = 0;
     bool small = false, mirror = false, list = false, quiet = false, no_pack = false;
-    cli.add_option("-o,--output", out,
+    cli->add_option("-o,--output", out,
                    "Dataset folder; with --family a .npy file, a record stream file or - (stdout stream)");
-    cli.add_option("--family", family, "Write one clip of this family (see --list-families)");
-    cli.add_option("--seconds", seconds, "Clip length in seconds (2..10; default: drawn)")
+    cli->add_option("--family", family, "Write one clip of this family (see --list-families)");
+    cli->add_option("--seconds", seconds, "Clip length in seconds (2..10; default: drawn)")
         ->check(CLI::Range(0.0, 10.0));
-    cli.add_option("--text", text_out, "With --family: also write its captions (HumanML3D texts format)");
-    app::add_seed(cli, common);
-    cli.add_option("--clips", n_clips, "Number of original clips")->check(CLI::Range(1, 1000000));
-    cli.add_flag("--small", small, "A 48-clip dataset for tests (seconds to build)");
-    cli.add_flag("--mirror", mirror,
+    cli->add_option("--text", text_out, "With --family: also write its captions (HumanML3D texts format)");
+    app::add_seed(*cli, common);
+    cli->add_option("--clips", n_clips, "Number of original clips")->check(CLI::Range(1, 1000000));
+    cli->add_flag("--small", small, "A 48-clip dataset for tests (seconds to build)");
+    cli->add_flag("--mirror", mirror,
                  "Dataset: add HumanML3D-style M<id> mirrored copies; --family: mirror the clip");
-    cli.add_option("--threads", threads, "Worker threads")->check(CLI::Range(1, 256));
-    cli.add_flag("--no-pack", no_pack, "Dataset: skip the HDF5 pack synthetic.h5");
-    cli.add_flag("--list-families", list, "Print the family names and exit");
-    cli.add_flag("-q,--quiet", quiet, "No progress on stderr");
-    try {
-      cli.parse(argc, argv);
-    } catch (const CLI::ParseError& e) {
-      return cli.exit(e);
-    }
+    app::add_threads(*cli, common);
+    cli->add_flag("--no-pack", no_pack, "Dataset: skip the HDF5 pack synthetic.h5");
+    cli->add_flag("--list-families", list, "Print the family names and exit");
+    cli->add_flag("-q,--quiet", quiet, "No progress on stderr");
+    app::add_log_level(*cli);
+    app::parse(*cli, argc, argv);
+    quiet = quiet || app::log_level() < app::LogLevel::kInfo;
     if (list) {
       for (auto f : synth::all_families()) fmt::print("{}\n", synth::family_name(f));
       return 0;
@@ -92,10 +94,10 @@ int main(int argc, char** argv) {
 
     synth::SynthOptions opt = small ? synth::SynthOptions::small() : synth::SynthOptions{};
     opt.out_dir = out;
-    if (!small || cli.count("--clips")) opt.n_clips = n_clips;
+    if (!small || cli->count("--clips")) opt.n_clips = n_clips;
     opt.seed = seed;
     opt.mirror = mirror;
-    opt.threads = threads;
+    opt.threads = common.threads > 0 ? common.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
     opt.write_h5 = !no_pack;
     auto progress = [&](int64_t done, int64_t total) {
       if (!quiet && (done % 100 == 0 || done == total))

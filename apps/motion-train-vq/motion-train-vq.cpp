@@ -1,14 +1,15 @@
 // motion-train-vq: trains the six part VQ-VAEs (the tokenizer) on a dataset folder.
 // Run folder: last.tok / best.tok (tokenizers), last.state (resume state), log.csv, loss.png.
-#include <CLI/CLI.hpp>
-#include <fmt/format.h>
+#include <unistd.h>
 
 #include <chrono>
 #include <filesystem>
 #include <fstream>
-#include <thread>
 
 #include "common/app.h"
+#include "common/args.h"
+#include "common/bipo/model_args.h"
+#include "common/progress.h"
 #include "bipo/device.h"
 #include "bipo/convert.h"
 #include "bipo_train/vq_trainer.h"
@@ -19,46 +20,45 @@ namespace fs = std::filesystem;
 
 int main(int argc, char** argv) {
   return app::run("motion-train-vq", [&] {
-    CLI::App cli{"Trains the part VQ-VAE tokenizer (official BiPO recipe by default)."};
+    auto cli = app::make_cli("motion-train-vq", "Trains the part VQ-VAE tokenizer (official BiPO recipe by default).",
+                             "motion-train-vq data/synthetic -o runs/vq --iters 2000 --eval-every 500");
     bipo_train::VQTrainOptions o;
-    std::string data, run_dir, device = "cpu", val_split = "val", vq_json;
-    int threads = 0, root_width = 64, width = 128, codes = 512, eval_every = 1000, val_clips = 64;
-    int log_every = 1, down_t = 2, depth = 3;
+    app::CommonOptions common;
+    common.seed = o.seed;
+    std::string data, run_dir, val_split = "val", vq_json;
+    int root_width = 64, width = 128, codes = 512, eval_every = 1000, val_clips = 64, log_every = 1, down_t = 2, depth = 3;
     bool resume = false;
-    cli.add_option("data", data, "dataset folder (HumanML3D layout, Mean.npy/Std.npy inside)")->required();
-    cli.add_option("-o,--output", run_dir, "run folder")->required();
-    cli.add_flag("--resume", resume, "continue exactly from <run>/last.tok + last.state");
-    cli.add_option("--vq-config", vq_json, "VQ architecture JSON (overrides the width flags)");
-    cli.add_option("--root-width", root_width, "Root conv width = code dim");
-    cli.add_option("--width", width, "conv width = code dim of the other parts");
-    cli.add_option("--codes", codes, "codebook size per part");
-    cli.add_option("--down-t", down_t, "down-sampling stages (2: 4 frames per token)");
-    cli.add_option("--depth", depth, "ResNet blocks per stage");
-    cli.add_option("--batch", o.batch_size, "windows per batch");
-    cli.add_option("--window", o.window, "frames per window");
-    cli.add_option("--warmup", o.warmup, "warm-up iterations");
-    cli.add_option("--iters", o.iterations, "iterations after the warm-up");
-    cli.add_option("--lr", o.lr, "peak learning rate");
-    cli.add_option("--milestones", o.milestones, "lr decay points (post-warm-up iterations)")->delimiter(',');
-    cli.add_option("--gamma", o.gamma, "lr decay factor");
-    cli.add_option("--weight-decay", o.weight_decay, "AdamW weight decay");
-    cli.add_option("--beta1", o.beta1, "AdamW beta1");
-    cli.add_option("--beta2", o.beta2, "AdamW beta2");
-    cli.add_option("--commit", o.commit, "commitment loss weight");
-    cli.add_option("--vel", o.vel, "velocity loss weight");
-    cli.add_option("--recon", o.recon, "reconstruction loss: l1_smooth, l1, l2");
-    cli.add_option("--seed", o.seed, "seed (weights, sampling, codebook noise)");
-    cli.add_option("--eval-every", eval_every, "validate and save every N iterations");
-    cli.add_option("--val-split", val_split, "split used for validation");
-    cli.add_option("--val-clips", val_clips, "validation clips (first N of the split)");
-    cli.add_option("--log-every", log_every, "CSV row every N iterations");
-    cli.add_option("--device", device, "cpu, cuda or cuda:N");
-    cli.add_option("--threads", threads, "torch intra-op threads (0 = all cores)");
-    cli.set_version_flag("--version", BIPO_VERSION);
-    CLI11_PARSE(cli, argc, argv);
+    cli->add_option("data", data, "dataset folder (HumanML3D layout, Mean.npy/Std.npy inside)")->required();
+    cli->add_option("-o,--output", run_dir, "run folder")->required();
+    cli->add_flag("--resume", resume, "continue exactly from <run>/last.tok + last.state");
+    cli->add_option("--vq-config", vq_json, "VQ architecture JSON (overrides the width flags)");
+    cli->add_option("--root-width", root_width, "Root conv width = code dim");
+    cli->add_option("--width", width, "conv width = code dim of the other parts");
+    cli->add_option("--codes", codes, "codebook size per part");
+    cli->add_option("--down-t", down_t, "down-sampling stages (2: 4 frames per token)");
+    cli->add_option("--depth", depth, "ResNet blocks per stage");
+    cli->add_option("--batch", o.batch_size, "windows per batch");
+    cli->add_option("--window", o.window, "frames per window");
+    cli->add_option("--warmup", o.warmup, "warm-up iterations");
+    cli->add_option("--iters", o.iterations, "iterations after the warm-up");
+    cli->add_option("--lr", o.lr, "peak learning rate");
+    cli->add_option("--milestones", o.milestones, "lr decay points (post-warm-up iterations)")->delimiter(',');
+    cli->add_option("--gamma", o.gamma, "lr decay factor");
+    cli->add_option("--weight-decay", o.weight_decay, "AdamW weight decay");
+    cli->add_option("--beta1", o.beta1, "AdamW beta1"), cli->add_option("--beta2", o.beta2, "AdamW beta2");
+    cli->add_option("--commit", o.commit, "commitment loss weight"), cli->add_option("--vel", o.vel, "velocity loss weight");
+    cli->add_option("--recon", o.recon, "reconstruction loss: l1_smooth, l1, l2");
+    app::add_seed(*cli, common)->description("Seed of the weights, the sampling and the codebook noise");
+    cli->add_option("--eval-every", eval_every, "validate and save every N iterations");
+    cli->add_option("--val-split", val_split, "split used for validation");
+    cli->add_option("--val-clips", val_clips, "validation clips (first N of the split)");
+    cli->add_option("--log-every", log_every, "CSV row every N iterations");
+    app::add_device(*cli, common), app::add_threads(*cli, common), app::add_log_level(*cli);
+    app::parse(*cli, argc, argv);
+    o.seed = common.seed;
     o.validate();
-    bipo::set_torch_threads(threads > 0 ? threads : static_cast<int>(std::thread::hardware_concurrency()));
-    const auto dev = bipo::parse_device(device);
+    app::apply_threads(common);
+    const auto dev = bipo::parse_device(common.device);
 
     const motion::Dataset ds(data);
     auto norm = motion::Normalizer::load(ds.mean_path(), ds.std_path());
@@ -66,8 +66,7 @@ int main(int argc, char** argv) {
     fs::create_directories(run_dir);
     torch::manual_seed(o.seed);
     bipo::VQConfig cfg = bipo::VQConfig::uniform(root_width, width, codes);
-    cfg.down_t = down_t;
-    cfg.depth = depth;
+    cfg.down_t = down_t, cfg.depth = depth;
     if (!vq_json.empty()) cfg = bipo::VQConfig::from_json(nlohmann::json::parse(std::ifstream(vq_json)));
     bipo::Tokenizer tok = resume ? bipo::Tokenizer::load(last, dev) : bipo::Tokenizer(cfg, norm, dev);
     if (resume) o = bipo_train::VQTrainOptions::from_json(tok.train_info().at("options"));
@@ -75,11 +74,7 @@ int main(int argc, char** argv) {
     if (resume) tr.load_state(state);
 
     motion::LoaderOptions lo;
-    lo.source = data;
-    lo.batch_size = o.batch_size;
-    lo.window = o.window;
-    lo.normalizer = norm;
-    lo.seed = o.seed;
+    lo.source = data, lo.batch_size = o.batch_size, lo.window = o.window, lo.normalizer = norm, lo.seed = o.seed;
     motion::Loader loader(lo);
     for (int64_t i = 0; i < tr.iteration(); ++i) loader.next();  // replay the sampled batches
     std::vector<motion::FloatArray> val;
@@ -95,6 +90,7 @@ int main(int argc, char** argv) {
     }
     std::vector<std::array<double, 4>> curve;
     double best = tok.train_info().value("best_mpjpe_mm", 1e30);
+    const bool tty = isatty(STDERR_FILENO) && app::log_level() >= app::LogLevel::kInfo;
     const auto t0 = std::chrono::steady_clock::now();
     const int64_t it0 = tr.iteration(), total = tr.total_iterations();
     auto save = [&](double mpjpe, const bipo_train::ValStats& v) {
@@ -125,23 +121,27 @@ int main(int argc, char** argv) {
         csv << fmt::format(",{:.6g},{:.6g}\n", vl1, vmm);
         curve.push_back({static_cast<double>(s.iteration), s.loss, s.recon, vmm});
       }
+      // The shared progress line (common/progress.h), with the rate of this process's iterations.
       const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      const double ips = (tr.iteration() - it0) / std::max(secs, 1e-9);
-      const double eta = (total - tr.iteration()) / std::max(ips, 1e-9);
       std::string ppl;
       for (size_t p = 0; p < parts.size(); ++p)
         ppl += fmt::format(" {}:{:.0f}/{}", parts[p].name, s.perplexity[p], s.codes_used[p]);
-      const int filled = static_cast<int>(20.0 * tr.iteration() / std::max<int64_t>(total, 1));
-      fmt::print(stderr, "\r[{:<20}] {}/{} loss {:.4f} rec {:.4f} com {:.4f} vel {:.4f} ppl/used{} {:.2f} it/s ETA {}m{:02d}s ",
-                 std::string(filled, '#'), tr.iteration(), total, s.loss, s.recon, s.commit, s.vel, ppl, ips,
-                 static_cast<int64_t>(eta) / 60, static_cast<int64_t>(eta) % 60);
+      const auto line = fmt::format(
+          "{}  loss {:.4f} rec {:.4f} com {:.4f} vel {:.4f} ppl/used{}",
+          app::Progress::format_line("training", tr.iteration(), total,
+                                     secs * tr.iteration() / std::max<int64_t>(tr.iteration() - it0, 1), "it", 20),
+          s.loss, s.recon, s.commit, s.vel, ppl);
+      if (tty) fmt::print(stderr, "\r{} ", line);
+      else if (tr.iteration() % log_every == 0 || eval) app::info("{}", line);
       if (eval) {
-        fmt::print(stderr, "\nval: feature L1 {:.4f}, MPJPE {:.1f} mm ({} clips)\n", v.feature_l1, v.mpjpe_mm, v.n_clips);
+        if (tty) fmt::print(stderr, "\n");
+        app::info("val: feature L1 {:.4f}, MPJPE {:.1f} mm ({} clips)", v.feature_l1, v.mpjpe_mm, v.n_clips);
         csv.flush();
         save(v.mpjpe_mm, v);
       }
     }
-    fmt::print(stderr, "\ndone: {} (best val MPJPE {:.1f} mm)\n", last, best);
+    if (tty) fmt::print(stderr, "\n");
+    app::info("done: {} (best val MPJPE {:.1f} mm)", last, best);
     return 0;
   });
 }

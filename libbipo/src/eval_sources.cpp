@@ -3,10 +3,14 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <filesystem>
+#include <nlohmann/json.hpp>
 #include <utility>
 
 #include "bipo/convert.h"
 #include "bipo/error.h"
+#include "bipo/evaluator.h"
+#include "bipo/model.h"
 
 namespace bipo {
 
@@ -222,6 +226,56 @@ std::pair<torch::Tensor, torch::Tensor> EditSource::generate(const EvalBatch& ba
   toks.reserve(n);
   for (const auto& t : edited) toks.push_back(to_int32_array(t));
   return pack(tokenizer_->detokenize(toks), mean_, std_);
+}
+
+EvalMethod make_eval_method(const std::string& task, const std::string& model_path, const std::string& tokenizer_path,
+                            std::string text_spec, const motion::Normalizer& norm, uint64_t seed, bool refine,
+                            const std::string& label, const std::function<void(const std::string&)>& warn) {
+  SampleOptions so;  // the protocol: categorical, temperature 1, no top-k, refinement on
+  so.seed = seed;
+  so.refine = refine;
+  const std::string how = refine ? "" : ", no refinement";
+  if (task == "recon") {
+    std::shared_ptr<Tokenizer> tok;
+    if (tokenizer_path.empty() && !model_path.empty())
+      tok = load_model(model_path).tokenizer;
+    else
+      tok = std::make_shared<Tokenizer>(
+          Tokenizer::load(tokenizer_path.empty() ? default_tokenizer_path() : tokenizer_path));
+    const std::string name = label.empty() ? fmt::format("BiPO tokenizer reconstruction ({})", tok->hash()) : label;
+    return {std::make_unique<ReconSource>(name, tok, norm), fmt::format(R"(, "tokenizer": "{}")", tok->hash())};
+  }
+  auto model = load_model(model_path, tokenizer_path);
+  if (text_spec.empty()) text_spec = model.text_encoder();
+  std::shared_ptr<TextEncoder> text = make_text_encoder(text_spec);
+  const auto rec = model.meta.find("text_encoder_hash");
+  if (rec != model.meta.end() && !rec->second.empty() && rec->second != text->hash() && warn)
+    warn(fmt::format("the model was trained with text encoder {}, '{}' is {}", rec->second, text_spec, text->hash()));
+  const std::string mname = std::filesystem::path(model.path).filename().string();
+  const std::string extra = fmt::format(R"(, "model": {}, "tokenizer": "{}", "text_encoder": {})",
+                                        nlohmann::json(mname).dump(), model.tokenizer->hash(),
+                                        nlohmann::json(text->name()).dump());
+  const std::string method = task == "t2m" ? "BiPO" : "BiPO " + task;
+  const std::string name = label.empty() ? fmt::format("{} (ours, {}{})", method, mname, how) : label;
+  if (task == "t2m")
+    return {std::make_unique<T2MSource>(name, model.transformer, model.tokenizer, text, norm, so), extra};
+  return {std::make_unique<EditSource>(name, parse_edit_task(task), model.transformer, model.tokenizer, text, norm, so),
+          extra};
+}
+
+motion::WordVectors evaluation_word_vectors(const std::string& evaluator_path, const std::string& glove,
+                                            const std::string& prefix, int64_t dim_word) {
+  motion::WordVectors wv;
+  if (!glove.empty()) {
+    wv = motion::WordVectors::load(glove, prefix);
+  } else if (auto stored = read_evaluator_word_vectors(evaluator_path)) {
+    wv = std::move(*stored);
+  } else {
+    throw Error(fmt::format("'{}' stores no word vectors: pass the GloVe folder with --glove", evaluator_path));
+  }
+  if (wv.dim() != dim_word)
+    throw Error(fmt::format("word vectors are {}-d but the evaluator expects {}-d", wv.dim(), dim_word));
+  return wv;
 }
 
 }  // namespace bipo

@@ -11,6 +11,7 @@
 #include <torch/torch.h>
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -21,6 +22,7 @@
 #include "bipo/tokenizer.h"
 #include "bipo/transformer.h"
 #include "motion/core/normalize.h"
+#include "motion/text/word_vectorizer.h"
 
 namespace bipo {
 
@@ -109,5 +111,28 @@ class EditSource : public MotionSource {
   SampleOptions opts_;
   uint64_t n_calls_ = 0;
 };
+
+// The method that motion-eval measures, built from its files, and the JSON header fields that
+// describe it (', "model": ..., "tokenizer": ..., "text_encoder": ...').
+struct EvalMethod {
+  std::unique_ptr<MotionSource> source;
+  std::string json_fields;
+};
+// task: "t2m" (T2MSource), "recon" (ReconSource) or an editing task (EditSource).
+// model_path "" = the shipped model; tokenizer_path "" = the model's (recon without a model:
+// the shipped tokenizer); text_spec "" = the encoder the model was trained with (a hash that
+// differs from the recorded one goes to `warn`). Sampling is the protocol's (categorical,
+// temperature 1, no top-k) with `seed`, refinement as `refine`. label "" = "BiPO (ours,
+// <model file>)" and the like.
+EvalMethod make_eval_method(const std::string& task, const std::string& model_path, const std::string& tokenizer_path,
+                            std::string text_spec, const motion::Normalizer& eval_norm, uint64_t seed, bool refine,
+                            const std::string& label,
+                            const std::function<void(const std::string&)>& warn = nullptr);
+
+// The evaluator's word vectors: the GloVe folder `glove` (files <prefix>_...) when given, else
+// the vectors stored in an evaluator trained by motion-train-eval. Throws bipo::Error when there
+// are none or their dim is not `dim_word`.
+motion::WordVectors evaluation_word_vectors(const std::string& evaluator_path, const std::string& glove,
+                                            const std::string& prefix, int64_t dim_word);
 
 }  // namespace bipo
