@@ -3,6 +3,7 @@
 #include <catch2/catch.hpp>
 
 #include "bipo/error.h"
+#include "bipo/state_dict.h"
 #include "motion/io/npy.h"
 #include "test_data.h"
 
@@ -20,6 +21,16 @@ torch::Tensor fixture_tokens() {
   return torch::from_blob(const_cast<int64_t*>(a.data.data()), a.shape, torch::kLong).clone();
 }
 
+// The tiny tower's sizes, as its safetensors __metadata__ states them.
+int64_t meta(const std::string& key) {
+  static const auto md =
+      read_safetensors(bipo_test::data_path("fixtures/clip_text_tower/clip_text_tiny.safetensors"))
+          .metadata;
+  INFO("metadata key '" << key << "'");
+  REQUIRE(md.count(key) == 1);
+  return std::stoll(md.at(key));
+}
+
 double max_abs(const torch::Tensor& a, const torch::Tensor& b) {
   return (a - b).abs().max().item<double>();
 }
@@ -31,12 +42,12 @@ TEST_CASE("clip text config is inferred from the tiny state_dict as build_model 
   const auto sd = clip_text_keys(
       load_state_dict(bipo_test::data_path("fixtures/clip_text_tower/clip_text_tiny.safetensors")));
   const auto c = ClipTextConfig::from_state_dict(sd);
-  CHECK(c.width == 128);
-  CHECK(c.layers == 2);
-  CHECK(c.heads == 2);
-  CHECK(c.vocab_size == 1000);
-  CHECK(c.context_length == 77);
-  CHECK(c.embed_dim == 96);
+  CHECK(c.width == meta("transformer_width"));
+  CHECK(c.layers == meta("transformer_layers"));
+  CHECK(c.heads == meta("transformer_heads"));
+  CHECK(c.vocab_size == meta("vocab_size"));
+  CHECK(c.context_length == meta("context_length"));
+  CHECK(c.embed_dim == meta("embed_dim"));
   CHECK(sd.count("logit_scale") == 0);
 }
 
@@ -45,7 +56,7 @@ TEST_CASE("clip text tower module matches encode_text and the intermediates",
   auto tower = load_clip_text_tower(
       bipo_test::data_path("fixtures/clip_text_tower/clip_text_tiny.safetensors"), torch::kCPU);
   const auto tokens = fixture_tokens();
-  const auto want = npy_f32("fixtures/clip_text_tower/encode_text.npy");  // [6, 96]
+  const auto want = npy_f32("fixtures/clip_text_tower/encode_text.npy");  // [B, embed_dim]
   std::vector<torch::Tensor> inter;
   torch::NoGradGuard ng;
   const auto got = tower->encode(tokens, &inter);
@@ -54,11 +65,14 @@ TEST_CASE("clip text tower module matches encode_text and the intermediates",
   WARN("clip text module vs encode_text.npy: max abs " << err);
   CHECK(torch::allclose(got, want, 1e-4, 1e-4));
   const auto want_inter =
-      npy_f32("fixtures/clip_text_tower/intermediates_rows01.npy");  // [4, 2, 77, 128]
-  REQUIRE(inter.size() == 4);
-  for (int64_t s = 0; s < 4; ++s) {
+      npy_f32("fixtures/clip_text_tower/intermediates_rows01.npy");  // [S, R, ctx, width]
+  // Stages: embeddings, one per resblock, ln_final; for the first R rows of the batch.
+  const int64_t n_stages = want_inter.size(0), n_rows = want_inter.size(1);
+  REQUIRE(n_stages == meta("transformer_layers") + 2);
+  REQUIRE(inter.size() == static_cast<size_t>(n_stages));
+  for (int64_t s = 0; s < n_stages; ++s) {
     INFO("stage " << s);
-    const auto g = inter[static_cast<size_t>(s)].slice(0, 0, 2);
+    const auto g = inter[static_cast<size_t>(s)].slice(0, 0, n_rows);
     CHECK(torch::allclose(g, want_inter[s], 1e-4, 1e-4));
     WARN("clip text intermediate " << s << ": max abs " << max_abs(g, want_inter[s]));
   }
@@ -68,13 +82,14 @@ TEST_CASE("clip torchscript archive encode_text matches the expected output",
           "[clip_text][golden]") {
   ClipScriptedText clip(bipo_test::data_path("fixtures/clip_text_tower/clip_text_tiny_jit.pt"),
                         torch::kCPU);
-  CHECK(clip.vocab_size() == 1000);
+  CHECK(clip.vocab_size() == meta("vocab_size"));
   const auto want = npy_f32("fixtures/clip_text_tower/encode_text.npy");
   const auto got = clip.encode_tokens(fixture_tokens());
   REQUIRE(got.sizes() == want.sizes());
   WARN("clip torchscript vs encode_text.npy: max abs " << max_abs(got, want));
   CHECK(torch::allclose(got, want, 1e-5, 1e-5));
   // Another batch size than the traced one.
+  REQUIRE(want.size(0) >= 3);
   const auto two = clip.encode_tokens(fixture_tokens().slice(0, 1, 3));
   CHECK(torch::allclose(two, want.slice(0, 1, 3), 1e-4, 1e-4));
 }

@@ -3,6 +3,7 @@
 #include <catch2/catch.hpp>
 
 #include "bipo/error.h"
+#include "bipo/state_dict.h"
 #include "motion/io/npy.h"
 #include "test_data.h"
 
@@ -22,6 +23,19 @@ torch::Tensor npy(const std::string& name) {
   return torch::from_blob(const_cast<float*>(v.ptr()), v.shape, torch::kFloat32).clone();
 }
 
+// The tiny evaluator's safetensors: its tensors and the sizes its __metadata__ states.
+const NamedTensors& fixture_weights() {
+  static const NamedTensors w =
+      read_safetensors(bipo_test::data_path("fixtures/t2m_evaluator/evaluator_tiny.safetensors"));
+  return w;
+}
+int64_t meta(const std::string& key) {
+  const auto& md = fixture_weights().metadata;
+  INFO("metadata key '" << key << "'");
+  REQUIRE(md.count(key) == 1);
+  return std::stoll(md.at(key));
+}
+
 double max_excess(const torch::Tensor& actual, const torch::Tensor& expected, double atol,
                   double rtol) {
   // max over elements of |a - e| - (atol + rtol |e|); <= 0 means allclose.
@@ -36,16 +50,16 @@ double max_abs(const torch::Tensor& a, const torch::Tensor& b) {
 
 TEST_CASE("evaluator config is inferred from the tiny fixture weights", "[evaluator][golden]") {
   const auto sd = read_evaluator_weights(bipo_test::data_path("fixtures/t2m_evaluator/evaluator_tiny.safetensors"));
-  CHECK(sd.size() == 42);
+  CHECK(sd.size() == fixture_weights().tensors.size());
   const auto c = EvaluatorConfig::from_state_dict(sd);
-  CHECK(c.dim_pose == 263);
-  CHECK(c.dim_word == 300);
-  CHECK(c.dim_pos_ohot == 15);
-  CHECK(c.dim_movement_enc_hidden == 64);
-  CHECK(c.dim_movement_latent == 64);
-  CHECK(c.dim_text_hidden == 64);
-  CHECK(c.dim_coemb_hidden == 64);
-  CHECK(c.dim_motion_hidden == 96);
+  CHECK(c.dim_pose == meta("dim_pose"));
+  CHECK(c.dim_word == meta("dim_word"));
+  CHECK(c.dim_pos_ohot == meta("dim_pos_ohot"));
+  CHECK(c.dim_movement_enc_hidden == meta("dim_movement_enc_hidden"));
+  CHECK(c.dim_movement_latent == meta("dim_movement_latent"));
+  CHECK(c.dim_text_hidden == meta("dim_text_hidden"));
+  CHECK(c.dim_coemb_hidden == meta("dim_coemb_hidden"));
+  CHECK(c.dim_motion_hidden == meta("dim_motion_hidden"));
 }
 
 TEST_CASE("evaluator modules match the reference embeddings", "[evaluator][golden]") {
@@ -54,7 +68,8 @@ TEST_CASE("evaluator modules match the reference embeddings", "[evaluator][golde
   const auto motions = npy("motions.npy"), m_lens = npy("m_lens.npy");
   torch::NoGradGuard no_grad;
 
-  const auto movements = ev->movement_encoder->forward(motions.narrow(2, 0, 259));
+  // The movement encoder sees the features without the 4 foot contacts.
+  const auto movements = ev->movement_encoder->forward(motions.narrow(2, 0, meta("dim_pose") - 4));
   const auto exp_mov = npy("movements.npy");
   REQUIRE(movements.sizes() == exp_mov.sizes());
   INFO("movements max abs " << max_abs(movements, exp_mov));
@@ -74,7 +89,7 @@ TEST_CASE("evaluator modules match the reference embeddings", "[evaluator][golde
   CHECK(max_excess(sorted, npy("motion_embedding_sorted.npy"), 1e-5, 1e-5) <= 0);
 
   // One sample at a time gives the same embeddings (the packing keeps samples apart).
-  for (int64_t i = 0; i < 4; ++i) {
+  for (int64_t i = 0; i < motions.size(0); ++i) {
     const auto one = ev->motion_embedding(motions.narrow(0, i, 1), m_lens.narrow(0, i, 1));
     CHECK(max_excess(one, exp_motion.narrow(0, i, 1), 1e-5, 1e-5) <= 0);
   }

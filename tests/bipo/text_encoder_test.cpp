@@ -6,6 +6,7 @@
 #include "bipo/builtin_text.h"
 #include "bipo/clip_text.h"
 #include "bipo/error.h"
+#include "bipo/state_dict.h"
 #include "bipo/text_cache.h"
 #include "motion/text/clip_tokenizer.h"
 #include "motion/io/file.h"
@@ -86,8 +87,12 @@ TEST_CASE("make_text_encoder names the problem in its errors", "[text_encoder]")
   const auto jit = bipo_test::data_path("fixtures/clip_text_tower/clip_text_tiny_jit.pt");
   CHECK_THROWS_WITH(make_text_encoder("clip:" + jit), Catch::Contains("--clip-vocab"));
   const auto vocab = bipo_test::data_path("clip/bpe_simple_vocab_16e6.txt.gz");
+  const auto md =
+      read_safetensors(bipo_test::data_path("fixtures/clip_text_tower/clip_text_tiny.safetensors"))
+          .metadata;
+  REQUIRE(md.count("vocab_size") == 1);
   CHECK_THROWS_WITH(make_text_encoder("clip:" + jit, vocab),
-                    Catch::Contains("1000-token vocabulary"));
+                    Catch::Contains(md.at("vocab_size") + "-token vocabulary"));
 }
 
 TEST_CASE("text cache encodes each caption once and round trips", "[text_cache]") {

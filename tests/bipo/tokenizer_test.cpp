@@ -67,14 +67,14 @@ TEST_CASE("tokenizer on raw features gives the official indices and decode", "[t
   const Tokenizer tok = parity_tokenizer();
   const auto raw = motion::read_npy_f32(bipo_test::data_path("parity/vq_input_raw.npy"));
   const auto codes = tok.tokenize(raw);
-  REQUIRE(codes.shape == motion::Shape{6, 16});
   std::vector<torch::Tensor> expect;
   for (const char* p : kParts) expect.push_back(npy(fmt::format("parity/vq_idx_{}.npy", p))[0]);
-  const auto expect_codes = torch::stack(expect).to(torch::kInt32);
+  const auto expect_codes = torch::stack(expect).to(torch::kInt32);  // [n_parts, T / 4]
+  REQUIRE(codes.shape == motion::Shape{expect_codes.size(0), expect_codes.size(1)});
   CHECK(torch::equal(to_tensor(codes), expect_codes));
   // decode(merge) then denormalize, against the official merged output denormalized the same way
   const auto feats = tok.detokenize(codes);
-  REQUIRE(feats.shape == motion::Shape{64, 263});
+  REQUIRE(feats.shape == raw.shape);
   const auto want = tok.denormalize(npy("parity/vq_merged.npy")[0]);
   const double err = (to_tensor(feats) - want).abs().max().item<double>();
   const double scale = to_tensor(tok.normalizer().std).max().item<double>();

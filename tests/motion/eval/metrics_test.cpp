@@ -27,6 +27,21 @@ FloatArray fixture(const std::string& name) {
 
 std::vector<int64_t> ints(const nlohmann::json& j) { return j.get<std::vector<int64_t>>(); }
 
+// expected.json's "config": the sizes and seed the fixture was made with.
+const nlohmann::json& config() {
+  static const nlohmann::json c =
+      read_json(bipo_test::data_path("fixtures/metrics/expected.json")).at("config");
+  return c;
+}
+int64_t cfg(const char* key) { return config().at(key).get<int64_t>(); }
+
+// What only the fixture README states (the multimodality seed), kept in tests/data.
+const nlohmann::json& manifest() {
+  static const nlohmann::json m =
+      read_json(bipo_test::source_dir() + "/tests/data/fixture_manifests/metrics.json");
+  return m;
+}
+
 void check_rel(double actual, double expected, double rtol) {
   INFO("actual " << actual << " expected " << expected);
   CHECK(std::abs(actual - expected) <= rtol * std::abs(expected));
@@ -34,16 +49,20 @@ void check_rel(double actual, double expected, double rtol) {
 
 void check_r_precision(const FloatArray& text, const FloatArray& motion,
                        const nlohmann::json& ex) {
-  const MatchStats s = match_batched(text, motion, 32);
-  REQUIRE(s.n == 64);
+  const int64_t n = cfg("N"), batch = cfg("batch_size");
+  REQUIRE(n % batch == 0);
+  REQUIRE(ex["per_batch"].size() == static_cast<size_t>(n / batch));
+  REQUIRE(cfg("top_k") == 3);  // MatchStats counts hits at top-1, 2 and 3
+  const MatchStats s = match_batched(text, motion, batch);
+  REQUIRE(s.n == n);
   const auto r = s.r_precision();
-  // Exact: hit counts are integers over 64 rows.
+  // Exact: hit counts are integers over N rows.
   CHECK(r[0] == ex["R_precision_top1"].get<double>());
   CHECK(r[1] == ex["R_precision_top2"].get<double>());
   CHECK(r[2] == ex["R_precision_top3"].get<double>());
   check_rel(s.mm_dist(), ex["MM_dist"].get<double>(), 1e-5);
-  for (int b = 0; b < 2; ++b) {
-    const MatchStats one = match_batch(text, motion, b * 32, b * 32 + 32);
+  for (int64_t b = 0; b < n / batch; ++b) {
+    const MatchStats one = match_batch(text, motion, b * batch, b * batch + batch);
     const auto& pb = ex["per_batch"][b];
     for (int k = 0; k < 3; ++k) CHECK(one.hits[k] == pb["hits_top123"][k].get<int64_t>());
     check_rel(one.trace, pb["trace"].get<double>(), 1e-5);
@@ -63,10 +82,16 @@ TEST_CASE("distance matrix matches the reference batch 0 matrix", "[metrics][gol
   const auto text = fixture("text_emb.npy");
   const auto motion = fixture("motion_emb.npy");
   const auto expected = fixture("dist_text_motion_batch0.npy");
-  FloatArray t({32, 32}, std::vector<float>(text.data.begin(), text.data.begin() + 32 * 32));
-  FloatArray m({32, 32}, std::vector<float>(motion.data.begin(), motion.data.begin() + 32 * 32));
+  // Batch 0: the first batch_size rows of D-dimensional embeddings.
+  const int64_t batch = cfg("batch_size"), dim = cfg("D");
+  REQUIRE(text.shape == Shape{cfg("N"), dim});
+  FloatArray t({batch, dim},
+               std::vector<float>(text.data.begin(), text.data.begin() + batch * dim));
+  FloatArray m({batch, dim},
+               std::vector<float>(motion.data.begin(), motion.data.begin() + batch * dim));
   const auto d = distance_matrix(t, m);
-  REQUIRE(d.shape == Shape{32, 32});
+  REQUIRE(d.shape == Shape{batch, batch});
+  REQUIRE(expected.shape == d.shape);
   double max_err = 0.0;
   for (size_t i = 0; i < d.data.size(); ++i)
     max_err = std::max(max_err, std::abs(d.data[i] - expected.data[i]) / expected.data[i]);
@@ -95,19 +120,30 @@ TEST_CASE("Diversity and MultiModality match the reference with the saved indice
   check_rel(diversity(fixture("motion_emb2.npy"), first, second),
             ex["diversity"]["motion2"].get<double>(), 1e-5);
   const auto mm = fixture("mm_activation.npy");
-  REQUIRE(mm.shape == Shape{16, 30, 32});
+  // [P prompts, K generations, D]; K and P are not in the config: only their layout is.
+  REQUIRE(mm.shape.size() == 3);
+  REQUIRE(mm.shape[2] == cfg("D"));
+  REQUIRE(static_cast<int64_t>(idx["multimodality_first"].size()) == cfg("multimodality_times"));
+  REQUIRE(static_cast<int64_t>(idx["diversity_first"].size()) == cfg("diversity_times"));
   check_rel(multimodality(mm, ints(idx["multimodality_first"]), ints(idx["multimodality_second"])),
             ex["multimodality"]["mm_activation"].get<double>(), 1e-5);
 }
 
 TEST_CASE("NumPy legacy random choice reproduces the fixture's index draws", "[metrics][golden]") {
   const auto idx = read_json(bipo_test::data_path("fixtures/metrics/indices.json"));
-  NumpyLegacyRandom r(2718);  // np.random.seed(2718); choice(64, 32, replace=False) twice
-  CHECK(r.choice_without_replacement(64, 32) == ints(idx["diversity_first"]));
-  CHECK(r.choice_without_replacement(64, 32) == ints(idx["diversity_second"]));
-  NumpyLegacyRandom r2(2719);
-  CHECK(r2.choice_without_replacement(30, 10) == ints(idx["multimodality_first"]));
-  CHECK(r2.choice_without_replacement(30, 10) == ints(idx["multimodality_second"]));
+  const auto mm = fixture("mm_activation.npy");  // [P, K, D]
+  REQUIRE(mm.shape.size() == 3);
+  const int64_t seed = cfg("seed"), n = cfg("N"), k = mm.shape[1];
+  const int64_t n_div = cfg("diversity_times"), n_mm = cfg("multimodality_times");
+  // np.random.seed(seed); choice(N, diversity_times, replace=False) twice
+  NumpyLegacyRandom r(static_cast<uint32_t>(seed + manifest().at("diversity_seed_offset").get<int64_t>()));
+  CHECK(r.choice_without_replacement(n, n_div) == ints(idx["diversity_first"]));
+  CHECK(r.choice_without_replacement(n, n_div) == ints(idx["diversity_second"]));
+  // np.random.seed(seed + 1); choice(K, multimodality_times, replace=False) twice
+  NumpyLegacyRandom r2(
+      static_cast<uint32_t>(seed + manifest().at("multimodality_seed_offset").get<int64_t>()));
+  CHECK(r2.choice_without_replacement(k, n_mm) == ints(idx["multimodality_first"]));
+  CHECK(r2.choice_without_replacement(k, n_mm) == ints(idx["multimodality_second"]));
 }
 
 TEST_CASE("NumPy legacy random choice for a large population", "[metrics]") {

@@ -1,5 +1,6 @@
 #include "motion/text/clip_tokenizer.h"
 
+#include <algorithm>
 #include <catch2/catch.hpp>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -36,6 +37,40 @@ nlohmann::json read_json(const std::string& path) {
   return nlohmann::json::parse(f);
 }
 
+// The fixture's three views of the same lines: captions.txt, bpe_ids.json (one list per line)
+// and tokens_77.npy ([n_lines, context]). Sizes come from the files, never from literals, so a
+// fixture regenerated with other captions passes unchanged.
+struct TokenizerFixture {
+  std::vector<std::string> lines;
+  nlohmann::json bpe_ids;
+  IntArray tokens;     // [n_lines, context]
+  size_t context() const { return static_cast<size_t>(tokens.shape.at(1)); }
+  // Lines whose raw BPE ids do not fit between SOT and EOT (clip.tokenize truncates them).
+  std::vector<size_t> truncated() const {
+    std::vector<size_t> out;
+    for (size_t i = 0; i < bpe_ids.size(); ++i)
+      if (bpe_ids[i].size() + 2 > context()) out.push_back(i);
+    return out;
+  }
+  size_t longest() const {
+    size_t best = 0;
+    for (size_t i = 1; i < bpe_ids.size(); ++i)
+      if (bpe_ids[i].size() > bpe_ids[best].size()) best = i;
+    return best;
+  }
+};
+
+const TokenizerFixture& fixture() {
+  static const TokenizerFixture f = [] {
+    TokenizerFixture x;
+    x.lines = read_captions(bipo_test::data_path("fixtures/clip_tokenizer/captions.txt"));
+    x.bpe_ids = read_json(bipo_test::data_path("fixtures/clip_tokenizer/bpe_ids.json"));
+    x.tokens = read_npy_i64(bipo_test::data_path("fixtures/clip_tokenizer/tokens_77.npy"));
+    return x;
+  }();
+  return f;
+}
+
 const ClipTokenizer& tokenizer() {
   static const ClipTokenizer tok(bipo_test::data_path("clip/bpe_simple_vocab_16e6.txt.gz"));
   return tok;
@@ -60,10 +95,14 @@ TEST_CASE("clip tokenizer vocabulary has CLIP's layout", "[clip_tokenizer]") {
 
 TEST_CASE("clip tokenizer matches the reference bpe ids on every fixture line",
           "[clip_tokenizer][golden]") {
-  const auto lines = read_captions(bipo_test::data_path("fixtures/clip_tokenizer/captions.txt"));
-  const auto expected = read_json(bipo_test::data_path("fixtures/clip_tokenizer/bpe_ids.json"));
+  const auto& fx = fixture();
+  const auto& lines = fx.lines;
+  const auto& expected = fx.bpe_ids;
   const auto stages = read_json(bipo_test::data_path("fixtures/clip_tokenizer/stages.json"));
-  REQUIRE(lines.size() == 250);
+  // The three files describe the same lines: one bpe_ids entry and one tokens_77 row per line.
+  REQUIRE(!lines.empty());
+  REQUIRE(fx.tokens.shape.size() == 2);
+  REQUIRE(lines.size() == static_cast<size_t>(fx.tokens.shape[0]));
   REQUIRE(expected.size() == lines.size());
   int n_match = 0;
   std::vector<int> mismatched;
@@ -88,10 +127,18 @@ TEST_CASE("clip tokenizer matches the reference bpe ids on every fixture line",
 
 TEST_CASE("clip tokenizer cleaning and pieces match the reference stages",
           "[clip_tokenizer][golden]") {
-  const auto lines = read_captions(bipo_test::data_path("fixtures/clip_tokenizer/captions.txt"));
+  const auto& fx = fixture();
+  const auto& lines = fx.lines;
   const auto stages = read_json(bipo_test::data_path("fixtures/clip_tokenizer/stages.json"));
   REQUIRE(stages.size() == lines.size());
+  REQUIRE(fx.bpe_ids.size() == lines.size());
+  const auto truncated = fx.truncated();
   for (size_t i = 0; i < lines.size(); ++i) {
+    // stages.json's bookkeeping agrees with bpe_ids.json and the context of tokens_77.npy.
+    INFO("line " << i);
+    CHECK(stages[i]["n_bpe"].get<size_t>() == fx.bpe_ids[i].size());
+    CHECK(stages[i]["truncated"].get<bool>() ==
+          (std::count(truncated.begin(), truncated.end(), i) == 1));
     if (kKnownDeviations.count(static_cast<int>(i))) continue;
     INFO("line " << i << " '" << lines[i] << "'");
     CHECK(clip_fix_text(lines[i]) == stages[i]["after_ftfy"].get<std::string>());
@@ -102,21 +149,54 @@ TEST_CASE("clip tokenizer cleaning and pieces match the reference stages",
 }
 
 TEST_CASE("clip tokenize pads and truncates as clip.tokenize", "[clip_tokenizer][golden]") {
-  const auto lines = read_captions(bipo_test::data_path("fixtures/clip_tokenizer/captions.txt"));
-  const auto expected = read_npy_i64(bipo_test::data_path("fixtures/clip_tokenizer/tokens_77.npy"));
-  REQUIRE(expected.shape == Shape{250, 77});
-  const auto all = tokenizer().tokenize(lines);
+  const auto& fx = fixture();
+  const auto& lines = fx.lines;
+  const auto& expected = fx.tokens;
+  REQUIRE(expected.shape.size() == 2);
+  const size_t ctx = fx.context();
+  REQUIRE(expected.shape == Shape{static_cast<int64_t>(lines.size()), static_cast<int64_t>(ctx)});
+  REQUIRE(fx.bpe_ids.size() == lines.size());
+  const auto all = tokenizer().tokenize(lines, static_cast<int>(ctx));
   REQUIRE(all.size() == expected.data.size());
   for (size_t i = 0; i < lines.size(); ++i) {
     if (kKnownDeviations.count(static_cast<int>(i))) continue;
     INFO("line " << i << " '" << lines[i] << "'");
-    const std::vector<int64_t> got(all.begin() + i * 77, all.begin() + (i + 1) * 77);
-    const std::vector<int64_t> want(expected.data.begin() + i * 77,
-                                    expected.data.begin() + (i + 1) * 77);
+    const std::vector<int64_t> got(all.begin() + i * ctx, all.begin() + (i + 1) * ctx);
+    const std::vector<int64_t> want(expected.data.begin() + i * ctx,
+                                    expected.data.begin() + (i + 1) * ctx);
     CHECK(got == want);
   }
-  // Line 198 has 208 BPE ids: without truncation it must be refused.
-  CHECK_THROWS_WITH(tokenizer().tokenize(lines[198], 77, false), Catch::Contains("too long"));
+  // The rows agree with bpe_ids.json: SOT, the first ctx - 2 ids, EOT, zeros; a truncated line
+  // (more than ctx - 2 ids) keeps ctx - 1 of them and has EOT in the last slot.
+  const auto truncated = fx.truncated();
+  for (size_t i = 0; i < lines.size(); ++i) {
+    const auto ids = fx.bpe_ids[i].get<std::vector<int64_t>>();
+    const bool cut = std::count(truncated.begin(), truncated.end(), i) == 1;
+    const size_t n_kept = cut ? ctx - 2 : ids.size();
+    std::vector<int64_t> row(ctx, 0);
+    row[0] = ClipTokenizer::kSot;
+    std::copy(ids.begin(), ids.begin() + n_kept, row.begin() + 1);
+    row[n_kept + 1] = ClipTokenizer::kEot;
+    INFO("line " << i << " (" << ids.size() << " bpe ids)");
+    CHECK(std::vector<int64_t>(expected.data.begin() + i * ctx,
+                               expected.data.begin() + (i + 1) * ctx) == row);
+  }
+  // Every truncated line, and the longest line above all, is refused without truncation.
+  const size_t longest = fx.longest();
+  REQUIRE(fx.bpe_ids[longest].size() + 2 > ctx);
+  CHECK(std::count(truncated.begin(), truncated.end(), longest) == 1);
+  for (size_t i : truncated) {
+    if (kKnownDeviations.count(static_cast<int>(i))) continue;
+    INFO("line " << i << " has " << fx.bpe_ids[i].size() << " bpe ids");
+    CHECK_THROWS_WITH(tokenizer().tokenize(lines[i], static_cast<int>(ctx), false),
+                      Catch::Contains("too long"));
+  }
+  CHECK_THROWS_WITH(tokenizer().tokenize(lines[longest], static_cast<int>(ctx), false),
+                    Catch::Contains("too long"));
+  // A line that just fits (exactly ctx - 2 ids, when the fixture has one) is accepted as is.
+  for (size_t i = 0; i < lines.size(); ++i)
+    if (fx.bpe_ids[i].size() + 2 == ctx && !kKnownDeviations.count(static_cast<int>(i)))
+      CHECK_NOTHROW(tokenizer().tokenize(lines[i], static_cast<int>(ctx), false));
 }
 
 TEST_CASE("clip tokenizer handles edge cases", "[clip_tokenizer]") {
