@@ -2,7 +2,11 @@
 
 #include <fmt/format.h>
 
+#include <array>
 #include <cmath>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include "internal.h"
 #include "motion/core/error.h"
@@ -24,81 +28,112 @@ std::vector<int> parents_from_chains(int n, const std::vector<std::vector<int>>&
   return parents;
 }
 
-Skeleton make_t2m() {
+// A skeleton's dataset constants, one table per dataset. make_skeleton derives the rest
+// (n_joints, parents) and validates, so both skeletons are built by the same code. The tables
+// are returned by functions, not held in globals, so Skeleton::t2m() and kit() work during
+// another file's static initialisation.
+struct SkeletonSpec {
+  const char* name;
+  std::vector<std::string> joint_names;
+  std::vector<std::array<int, 3>> raw_offsets;  // unit rest directions parent -> joint
+  std::vector<double> bone_lengths;
+  std::vector<std::vector<int>> chains;
+  std::array<int, 4> face_joints;
+  std::array<int, 2> foot_left;
+  std::array<int, 2> foot_right;
+  std::array<int, 2> leg_idx;  // leg_idx1, leg_idx2
+  std::vector<std::pair<int, int>> mirror_pairs;
+  double fps;
+  double feet_threshold;
+};
+
+Skeleton make_skeleton(const SkeletonSpec& spec) {
   Skeleton s;
-  s.name = "t2m";
-  s.n_joints = 22;
-  s.joint_names = {"pelvis",        "left_hip",       "right_hip",      "spine1",
-                   "left_knee",     "right_knee",     "spine2",         "left_ankle",
-                   "right_ankle",   "spine3",         "left_foot",      "right_foot",
-                   "neck",          "left_collar",    "right_collar",   "head",
-                   "left_shoulder", "right_shoulder", "left_elbow",     "right_elbow",
-                   "left_wrist",    "right_wrist"};
-  // paramUtil.py t2m_raw_offsets.
-  const int off[22][3] = {{0, 0, 0},  {1, 0, 0},  {-1, 0, 0}, {0, 1, 0},  {0, -1, 0}, {0, -1, 0},
-                          {0, 1, 0},  {0, -1, 0}, {0, -1, 0}, {0, 1, 0},  {0, 0, 1},  {0, 0, 1},
-                          {0, 1, 0},  {1, 0, 0},  {-1, 0, 0}, {0, 0, 1},  {0, -1, 0}, {0, -1, 0},
-                          {0, -1, 0}, {0, -1, 0}, {0, -1, 0}, {0, -1, 0}};
-  for (const auto& o : off) s.raw_offsets.emplace_back(o[0], o[1], o[2]);
-  // Canonical HumanML3D bone lengths (spec section 2, measured from new_joints).
-  s.bone_lengths = {0.0,       0.1030740, 0.1098834, 0.1315682, 0.3936232, 0.3901882,
-                    0.1431902, 0.4324330, 0.4256434, 0.0573647, 0.1433818, 0.1494191,
-                    0.2193601, 0.1374868, 0.1433828, 0.1030392, 0.1316140, 0.1229844,
-                    0.2568399, 0.2630919, 0.2660118, 0.2698765};
-  s.chains = {{0, 2, 5, 8, 11}, {0, 1, 4, 7, 10}, {0, 3, 6, 9, 12, 15}, {9, 14, 17, 19, 21},
-              {9, 13, 16, 18, 20}};
+  s.name = spec.name;
+  s.n_joints = static_cast<int>(spec.joint_names.size());
+  s.joint_names = spec.joint_names;
+  for (const auto& o : spec.raw_offsets) s.raw_offsets.emplace_back(o[0], o[1], o[2]);
+  s.bone_lengths = spec.bone_lengths;
+  s.chains = spec.chains;
   s.parents = parents_from_chains(s.n_joints, s.chains);
-  s.face_joints = {2, 1, 17, 16};
-  s.foot_left = {7, 10};
-  s.foot_right = {8, 11};
-  s.leg_idx1 = 5;
-  s.leg_idx2 = 8;
-  s.mirror_pairs = {{2, 1}, {5, 4}, {8, 7}, {11, 10}, {14, 13}, {17, 16}, {19, 18}, {21, 20}};
-  s.fps = 20.0;
-  s.feet_threshold = 0.002;
+  s.face_joints = spec.face_joints;
+  s.foot_left = spec.foot_left;
+  s.foot_right = spec.foot_right;
+  s.leg_idx1 = spec.leg_idx[0];
+  s.leg_idx2 = spec.leg_idx[1];
+  s.mirror_pairs = spec.mirror_pairs;
+  s.fps = spec.fps;
+  s.feet_threshold = spec.feet_threshold;
   s.validate();
   return s;
+}
+
+SkeletonSpec t2m_spec() {
+  return {
+      "t2m",
+      {"pelvis",     "left_hip",    "right_hip",    "spine1",     "left_knee",     "right_knee",
+       "spine2",     "left_ankle",  "right_ankle",  "spine3",     "left_foot",     "right_foot",
+       "neck",       "left_collar", "right_collar", "head",       "left_shoulder", "right_shoulder",
+       "left_elbow", "right_elbow", "left_wrist",   "right_wrist"},
+      // paramUtil.py t2m_raw_offsets.
+      {{0, 0, 0},  {1, 0, 0},  {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, -1, 0},
+       {0, 1, 0},  {0, -1, 0}, {0, -1, 0}, {0, 1, 0}, {0, 0, 1},  {0, 0, 1},
+       {0, 1, 0},  {1, 0, 0},  {-1, 0, 0}, {0, 0, 1}, {0, -1, 0}, {0, -1, 0},
+       {0, -1, 0}, {0, -1, 0}, {0, -1, 0}, {0, -1, 0}},
+      // Canonical HumanML3D bone lengths (spec section 2, measured from new_joints).
+      {0.0,       0.1030740, 0.1098834, 0.1315682, 0.3936232, 0.3901882, 0.1431902, 0.4324330,
+       0.4256434, 0.0573647, 0.1433818, 0.1494191, 0.2193601, 0.1374868, 0.1433828, 0.1030392,
+       0.1316140, 0.1229844, 0.2568399, 0.2630919, 0.2660118, 0.2698765},
+      {{0, 2, 5, 8, 11},
+       {0, 1, 4, 7, 10},
+       {0, 3, 6, 9, 12, 15},
+       {9, 14, 17, 19, 21},
+       {9, 13, 16, 18, 20}},
+      {2, 1, 17, 16},
+      {7, 10},
+      {8, 11},
+      {5, 8},
+      {{2, 1}, {5, 4}, {8, 7}, {11, 10}, {14, 13}, {17, 16}, {19, 18}, {21, 20}},
+      20.0,
+      0.002,
+  };
 }
 
 // KIT-ML (21 joints of the MMM model). Structure from HumanML3D's paramUtil.py
 // (kit_raw_offsets, kit_kinematic_chain) and the KIT constants of the reference feature
 // script (face joints [11, 16, 5, 8], feet [19, 20] / [14, 15], legs 17/18, threshold 0.05).
 // Note that in KIT's rest offsets the right side is +x (t2m: left is +x).
-Skeleton make_kit() {
-  Skeleton s;
-  s.name = "kit";
-  s.n_joints = 21;
-  s.joint_names = {"root",           "pelvis",      "torso",      "lower_neck", "head",
-                   "right_shoulder", "right_elbow", "right_wrist", "left_shoulder",
-                   "left_elbow",     "left_wrist",  "right_hip",  "right_knee", "right_ankle",
-                   "right_metatarsal", "right_toe", "left_hip",   "left_knee",  "left_ankle",
-                   "left_metatarsal", "left_toe"};
-  const int off[21][3] = {{0, 0, 0},  {0, 1, 0},  {0, 1, 0},  {0, 1, 0},  {0, 1, 0},  {1, 0, 0},
-                          {0, -1, 0}, {0, -1, 0}, {-1, 0, 0}, {0, -1, 0}, {0, -1, 0}, {1, 0, 0},
-                          {0, -1, 0}, {0, -1, 0}, {0, 0, 1},  {0, 0, 1},  {-1, 0, 0}, {0, -1, 0},
-                          {0, -1, 0}, {0, 0, 1},  {0, 0, 1}};
-  for (const auto& o : off) s.raw_offsets.emplace_back(o[0], o[1], o[2]);
-  // KIT's canonical lengths come from frame 0 of KIT clip 03950, which is not available here.
-  // These are chosen, symmetric, MMM-proportioned lengths in millimetres (KIT-ML's unit) for a
-  // 1.75 m body; they are NOT the dataset's. Features made with them are self-consistent
-  // (extraction/recovery round trips) but differ from KIT-ML's new_joint_vecs in scale-free
-  // bone proportions. Replace bone_lengths from a real KIT new_joints file when one is at hand.
-  s.bone_lengths = {0.0,   100.0, 160.0, 200.0, 150.0, 180.0, 290.0,
-                    250.0, 180.0, 290.0, 250.0, 90.0,  420.0, 400.0,
-                    60.0,  90.0,  90.0,  420.0, 400.0, 60.0,  90.0};
-  s.chains = {{0, 11, 12, 13, 14, 15}, {0, 16, 17, 18, 19, 20}, {0, 1, 2, 3, 4}, {3, 5, 6, 7},
-              {3, 8, 9, 10}};
-  s.parents = parents_from_chains(s.n_joints, s.chains);
-  s.face_joints = {11, 16, 5, 8};
-  s.foot_left = {19, 20};
-  s.foot_right = {14, 15};
-  s.leg_idx1 = 17;
-  s.leg_idx2 = 18;
-  s.mirror_pairs = {{11, 16}, {12, 17}, {13, 18}, {14, 19}, {15, 20}, {5, 8}, {6, 9}, {7, 10}};
-  s.fps = 12.5;
-  s.feet_threshold = 0.05;
-  s.validate();
-  return s;
+SkeletonSpec kit_spec() {
+  return {
+      "kit",
+      {"root",           "pelvis",      "torso",       "lower_neck",    "head",
+       "right_shoulder", "right_elbow", "right_wrist", "left_shoulder", "left_elbow",
+       "left_wrist",     "right_hip",   "right_knee",  "right_ankle",   "right_metatarsal",
+       "right_toe",      "left_hip",    "left_knee",   "left_ankle",    "left_metatarsal",
+       "left_toe"},
+      {{0, 0, 0},  {0, 1, 0},  {0, 1, 0},  {0, 1, 0},  {0, 1, 0},  {1, 0, 0},  {0, -1, 0},
+       {0, -1, 0}, {-1, 0, 0}, {0, -1, 0}, {0, -1, 0}, {1, 0, 0},  {0, -1, 0}, {0, -1, 0},
+       {0, 0, 1},  {0, 0, 1},  {-1, 0, 0}, {0, -1, 0}, {0, -1, 0}, {0, 0, 1},  {0, 0, 1}},
+      // KIT's canonical lengths come from frame 0 of KIT clip 03950, which is not available here.
+      // These are chosen, symmetric, MMM-proportioned lengths in millimetres (KIT-ML's unit) for a
+      // 1.75 m body; they are NOT the dataset's. Features made with them are self-consistent
+      // (extraction/recovery round trips) but differ from KIT-ML's new_joint_vecs in scale-free
+      // bone proportions. Replace bone_lengths from a real KIT new_joints file when one is at hand.
+      {0.0,  100.0, 160.0, 200.0, 150.0, 180.0, 290.0, 250.0, 180.0, 290.0, 250.0,
+       90.0, 420.0, 400.0, 60.0,  90.0,  90.0,  420.0, 400.0, 60.0,  90.0},
+      {{0, 11, 12, 13, 14, 15},
+       {0, 16, 17, 18, 19, 20},
+       {0, 1, 2, 3, 4},
+       {3, 5, 6, 7},
+       {3, 8, 9, 10}},
+      {11, 16, 5, 8},
+      {19, 20},
+      {14, 15},
+      {17, 18},
+      {{11, 16}, {12, 17}, {13, 18}, {14, 19}, {15, 20}, {5, 8}, {6, 9}, {7, 10}},
+      12.5,
+      0.05,
+  };
 }
 
 }  // namespace
@@ -182,12 +217,12 @@ void Skeleton::validate() const {
 }
 
 const Skeleton& Skeleton::t2m() {
-  static const Skeleton s = make_t2m();
+  static const Skeleton s = make_skeleton(t2m_spec());
   return s;
 }
 
 const Skeleton& Skeleton::kit() {
-  static const Skeleton s = make_kit();
+  static const Skeleton s = make_skeleton(kit_spec());
   return s;
 }
 
@@ -245,8 +280,8 @@ DoubleArray forward_kinematics_cont6d(const Skeleton& skel, const DoubleArray& c
                             J, shape_str(cont6d.shape)));
   const int64_t T = cont6d.dim(0);
   if (root_pos.ndim() != 2 || root_pos.dim(0) != T || root_pos.dim(1) != 3)
-    throw Error(fmt::format("forward_kinematics_cont6d: expected root positions [{}, 3], got {}",
-                            T, shape_str(root_pos.shape)));
+    throw Error(fmt::format("forward_kinematics_cont6d: expected root positions [{}, 3], got {}", T,
+                            shape_str(root_pos.shape)));
   DoubleArray out({T, J, 3});
   std::vector<V3> offs(J);
   for (int j = 0; j < J; ++j) {
@@ -274,8 +309,8 @@ DoubleArray inverse_kinematics(const Skeleton& skel, const DoubleArray& joints,
                                bool smooth_forward) {
   const int J = skel.n_joints;
   if (joints.ndim() != 3 || joints.dim(1) != J || joints.dim(2) != 3 || joints.dim(0) < 1)
-    throw Error(fmt::format("inverse_kinematics: expected joints [T, {}, 3] with T >= 1, got {}",
-                            J, shape_str(joints.shape)));
+    throw Error(fmt::format("inverse_kinematics: expected joints [T, {}, 3] with T >= 1, got {}", J,
+                            shape_str(joints.shape)));
   const int T = static_cast<int>(joints.dim(0));
   std::vector<Quat> r(T);
   std::vector<double> scratch;
@@ -296,8 +331,8 @@ DoubleArray inverse_kinematics(const Skeleton& skel, const DoubleArray& joints,
         const Eigen::Vector3d& u = skel.raw_offsets[b];
         const Quat g = detail::qbetween(V3{u.x(), u.y(), u.z()}, (1.0 / n) * v, &ok);
         if (!ok)
-          throw Error(fmt::format("inverse_kinematics: frame {}: bone {} -> {} is degenerate", t,
-                                  a, b));
+          throw Error(
+              fmt::format("inverse_kinematics: frame {}: bone {} -> {} is degenerate", t, a, b));
         const Quat local = detail::qmul(detail::qinv(R), g);
         q[4 * b] = local.w, q[4 * b + 1] = local.x, q[4 * b + 2] = local.y, q[4 * b + 3] = local.z;
         R = detail::qmul(R, local);
