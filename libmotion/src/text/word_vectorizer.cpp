@@ -6,13 +6,13 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <memory>
 #include <unordered_map>
 #include <utility>
 
 #include "motion/core/error.h"
 #include "motion/io/file.h"
 #include "motion/io/npy.h"
+#include "motion/io/pickle.h"
 
 namespace motion {
 
@@ -42,170 +42,17 @@ const std::vector<std::pair<std::string, std::vector<std::string>>>& vip_lists()
   return lists;
 }
 
-// ---- restricted unpickler ----
-
-struct PickleValue;
-using PickleList = std::vector<PickleValue>;
-using PickleDict = std::vector<std::pair<PickleValue, PickleValue>>;
-
-struct PickleValue {
-  enum class Kind { kMark, kStr, kInt, kList, kDict, kNone };
-  PickleValue(Kind k = Kind::kNone) : kind(k) {}  // NOLINT: implicit, for push({Kind})
-  Kind kind;
-  std::string s;
-  int64_t i = 0;
-  std::shared_ptr<PickleList> list;
-  std::shared_ptr<PickleDict> dict;
-};
-
-class Unpickler {
+// The GloVe pickles hold only lists of str and dicts of str -> int: no global is allowed.
+class WordListHooks : public PickleHooks {
  public:
-  Unpickler(std::vector<uint8_t> bytes, std::string what)
-      : b_(std::move(bytes)), what_(std::move(what)) {}
-
-  PickleValue run() {
-    while (true) {
-      const uint8_t op = u8();
-      switch (op) {
-        case 0x80: u8(); break;              // PROTO
-        case 0x95: take(8); break;           // FRAME (length only)
-        case '(': push({PickleValue::Kind::kMark}); break;
-        case ']': push(new_list()); break;   // EMPTY_LIST
-        case '}': push(new_dict()); break;   // EMPTY_DICT
-        case 'l': { auto items = pop_mark(); auto v = new_list(); *v.list = items; push(v); break; }
-        case 'd': { auto items = pop_mark(); auto v = new_dict(); set_items(*v.dict, items); push(v); break; }
-        case 'N': push({PickleValue::Kind::kNone}); break;
-        case 'a': { auto x = pop(); list_top().push_back(x); break; }
-        case 'e': { auto items = pop_mark(); auto& l = list_top(); l.insert(l.end(), items.begin(), items.end()); break; }
-        case 's': { auto v = pop(); auto k = pop(); dict_top().emplace_back(k, v); break; }
-        case 'u': { auto items = pop_mark(); set_items(dict_top(), items); break; }
-        case 'X': push(str(le(4))); break;     // BINUNICODE
-        case 0x8c: push(str(le(1))); break;    // SHORT_BINUNICODE
-        case 0x8d: push(str(le(8))); break;    // BINUNICODE8
-        case 'T': push(str(le(4))); break;     // BINSTRING (Python 2 str)
-        case 'U': push(str(le(1))); break;     // SHORT_BINSTRING
-        case 'B': push(str(le(4))); break;     // BINBYTES
-        case 'C': push(str(le(1))); break;     // SHORT_BINBYTES
-        case 'J': push(integer(static_cast<int32_t>(le(4)))); break;  // BININT
-        case 'K': push(integer(le(1))); break;                        // BININT1
-        case 'M': push(integer(le(2))); break;                        // BININT2
-        case 0x8a: push(long1()); break;                              // LONG1
-        case 0x88: push(integer(1)); break;                           // NEWTRUE
-        case 0x89: push(integer(0)); break;                           // NEWFALSE
-        case 0x94: memo_.push_back(top()); break;                     // MEMOIZE
-        case 'q': put(le(1)); break;                                  // BINPUT
-        case 'r': put(le(4)); break;                                  // LONG_BINPUT
-        case 'h': get(le(1)); break;                                  // BINGET
-        case 'j': get(le(4)); break;                                  // LONG_BINGET
-        case '.': return pop();                                       // STOP
-        default:
-          throw Error(fmt::format("'{}': unsupported pickle opcode 0x{:02x} at byte {} (only "
-                                  "str, int, list and dict are accepted)",
-                                  what_, op, pos_ - 1));
-      }
-    }
+  std::string refusal_hint() const override {
+    return "only str, int, list and dict are accepted";
   }
-
- private:
-  [[noreturn]] void fail(const std::string& m) const {
-    throw Error(fmt::format("'{}': bad pickle at byte {}: {}", what_, pos_, m));
-  }
-  uint8_t u8() {
-    if (pos_ >= b_.size()) fail("unexpected end of data");
-    return b_[pos_++];
-  }
-  const uint8_t* take(size_t n) {
-    if (n > b_.size() - pos_) fail("unexpected end of data");
-    const uint8_t* p = b_.data() + pos_;
-    pos_ += n;
-    return p;
-  }
-  uint64_t le(size_t n) {
-    const uint8_t* p = take(n);
-    uint64_t v = 0;
-    for (size_t k = 0; k < n; ++k) v |= static_cast<uint64_t>(p[k]) << (8 * k);
-    return v;
-  }
-  PickleValue str(uint64_t n) {
-    const uint8_t* p = take(static_cast<size_t>(n));
-    PickleValue v{PickleValue::Kind::kStr};
-    v.s.assign(reinterpret_cast<const char*>(p), static_cast<size_t>(n));
-    return v;
-  }
-  static PickleValue integer(int64_t i) {
-    PickleValue v{PickleValue::Kind::kInt};
-    v.i = i;
-    return v;
-  }
-  PickleValue long1() {
-    const size_t n = u8();
-    if (n > 8) fail("integer wider than 64 bits");
-    const uint8_t* p = take(n);
-    uint64_t v = 0;
-    for (size_t k = 0; k < n; ++k) v |= static_cast<uint64_t>(p[k]) << (8 * k);
-    if (n > 0 && n < 8 && (p[n - 1] & 0x80)) v |= ~uint64_t{0} << (8 * n);  // sign-extend
-    return integer(static_cast<int64_t>(v));
-  }
-  static PickleValue new_list() {
-    PickleValue v{PickleValue::Kind::kList};
-    v.list = std::make_shared<PickleList>();
-    return v;
-  }
-  static PickleValue new_dict() {
-    PickleValue v{PickleValue::Kind::kDict};
-    v.dict = std::make_shared<PickleDict>();
-    return v;
-  }
-  void set_items(PickleDict& d, const std::vector<PickleValue>& items) {
-    if (items.size() % 2) fail("odd number of dict items");
-    for (size_t k = 0; k < items.size(); k += 2) d.emplace_back(items[k], items[k + 1]);
-  }
-  void push(PickleValue v) { stack_.push_back(std::move(v)); }
-  PickleValue& top() {
-    if (stack_.empty()) fail("stack underflow");
-    return stack_.back();
-  }
-  PickleValue pop() {
-    PickleValue v = top();
-    stack_.pop_back();
-    return v;
-  }
-  std::vector<PickleValue> pop_mark() {
-    auto it = std::find_if(stack_.rbegin(), stack_.rend(),
-                           [](const PickleValue& v) { return v.kind == PickleValue::Kind::kMark; });
-    if (it == stack_.rend()) fail("no mark on the stack");
-    const size_t mark = static_cast<size_t>(stack_.rend() - it) - 1;
-    std::vector<PickleValue> items(stack_.begin() + mark + 1, stack_.end());
-    stack_.resize(mark);
-    return items;
-  }
-  PickleList& list_top() {
-    if (top().kind != PickleValue::Kind::kList) fail("append to a non-list");
-    return *top().list;
-  }
-  PickleDict& dict_top() {
-    if (top().kind != PickleValue::Kind::kDict) fail("setitem on a non-dict");
-    return *top().dict;
-  }
-  void put(uint64_t idx) {
-    if (idx > (1u << 28)) fail("memo index too large");
-    if (memo_.size() <= idx) memo_.resize(idx + 1);
-    memo_[idx] = top();
-  }
-  void get(uint64_t idx) {
-    if (idx >= memo_.size()) fail(fmt::format("memo index {} not set", idx));
-    push(memo_[idx]);
-  }
-
-  std::vector<uint8_t> b_;
-  std::string what_;
-  size_t pos_ = 0;
-  std::vector<PickleValue> stack_;
-  std::vector<PickleValue> memo_;
 };
 
-PickleValue unpickle(const std::string& path) {
-  return Unpickler(read_file(path), path).run();
+PickleTree unpickle_file(const std::string& path) {
+  WordListHooks hooks;
+  return unpickle(read_file(path), "'" + path + "': pickle", &hooks);
 }
 
 }  // namespace
@@ -334,27 +181,31 @@ TextFeatures text_features(const WordVectors& wv, const std::vector<std::string>
 }
 
 std::vector<std::string> read_pickle_str_list(const std::string& path) {
-  const auto v = unpickle(path);
-  if (v.kind != PickleValue::Kind::kList)
+  const auto tree = unpickle_file(path);
+  const PickleValue& v = tree.root();
+  if (!v.is(PickleValue::Kind::kList))
     throw Error(fmt::format("'{}': expected a pickled list of str", path));
   std::vector<std::string> out;
-  for (const auto& x : *v.list) {
-    if (x.kind != PickleValue::Kind::kStr)
+  for (const PickleValue* x : v.items) {
+    if (!x->is(PickleValue::Kind::kStr))
       throw Error(fmt::format("'{}': list item {} is not a str", path, out.size()));
-    out.push_back(x.s);
+    out.push_back(x->s);
   }
   return out;
 }
 
 std::unordered_map<std::string, int64_t> read_pickle_str_int_dict(const std::string& path) {
-  const auto v = unpickle(path);
-  if (v.kind != PickleValue::Kind::kDict)
+  const auto tree = unpickle_file(path);
+  const PickleValue& v = tree.root();
+  if (!v.is(PickleValue::Kind::kDict))
     throw Error(fmt::format("'{}': expected a pickled dict of str to int", path));
   std::unordered_map<std::string, int64_t> out;
-  for (const auto& [k, x] : *v.dict) {
-    if (k.kind != PickleValue::Kind::kStr || x.kind != PickleValue::Kind::kInt)
+  for (const auto& [k, x] : v.dict) {
+    // Python's True/False are ints too (NEWTRUE/NEWFALSE).
+    const bool is_int = x->is(PickleValue::Kind::kInt) || x->is(PickleValue::Kind::kBool);
+    if (!k->is(PickleValue::Kind::kStr) || !is_int)
       throw Error(fmt::format("'{}': dict entry {} is not str -> int", path, out.size()));
-    out[k.s] = x.i;
+    out[k->s] = x->i;
   }
   return out;
 }

@@ -58,7 +58,8 @@ TEST_CASE("word vector loading errors name the files", "[word_vectorizer]") {
   const auto dir = bipo_test::temp_dir("wv_bad");
   std::ofstream(dir + "/bad_words.pkl", std::ios::binary) << "\x80\x04" "c__builtin__\neval\n.";
   CHECK_THROWS_WITH(read_pickle_str_list(dir + "/bad_words.pkl"),
-                    Contains("unsupported pickle opcode 0x63"));
+                    Contains("bad_words.pkl': pickle offset 2: global '__builtin__.eval' is "
+                             "not allowed (opcode 0x63 GLOBAL"));
   std::ofstream(dir + "/trunc.pkl", std::ios::binary) << "\x80\x04X\x10\x00\x00\x00ab";
   CHECK_THROWS_WITH(read_pickle_str_list(dir + "/trunc.pkl"), Contains("unexpected end of data"));
   CHECK_THROWS_WITH(read_pickle_str_list(wv_dir() + "/p4_idx.pkl"), Contains("expected a pickled list"));

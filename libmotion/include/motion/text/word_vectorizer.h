@@ -71,9 +71,10 @@ std::string token_word(const std::string& token);
 TextFeatures text_features(const WordVectors& wv, const std::vector<std::string>& tokens,
                            int64_t max_text_len = 20);
 
-// Minimal restricted unpickler for the GloVe side files: accepts protocols 0-5 limited to
-// str, int, list and dict opcodes (no globals, no object construction). Throws motion::Error
-// naming `what` on any other opcode.
+// The GloVe side files, read by the restricted unpickler of motion/io/pickle.h with no global
+// allowed (nothing is imported, called or built). Throws motion::Error naming the file and the
+// byte offset on a refused global or a malformed pickle, and naming the file when the content
+// is not a list of str / a dict of str -> int.
 std::vector<std::string> read_pickle_str_list(const std::string& path);
 std::unordered_map<std::string, int64_t> read_pickle_str_int_dict(const std::string& path);
 
