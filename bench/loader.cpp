@@ -14,7 +14,7 @@
 #include <thread>
 
 #include "motion/data/loader.h"
-#include "motion/core/normalize.h"
+#include "motion/data/normalize.h"
 #include "motion/data/synthetic.h"
 
 using Clock = std::chrono::steady_clock;

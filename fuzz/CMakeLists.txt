@@ -1,7 +1,7 @@
 # libFuzzer targets: fuzz/<name>_fuzz.cpp -> fuzz_<name>. Configure with clang and -DBIPO_FUZZ=ON.
 # They link only libmotion's I/O sources (the parsers they test), which keeps the instrumented
 # build small: see the configure line in fuzz/README.md.
-set(FUZZ_MOTION_SOURCES core/error.cpp io/file.cpp io/npy.cpp io/pickle.cpp core/record.cpp
+set(FUZZ_MOTION_SOURCES core/array.cpp core/error.cpp io/file.cpp io/npy.cpp io/pickle.cpp core/record.cpp
     stream/record_stream.cpp stream/record_source.cpp data/dataset.cpp)
 list(TRANSFORM FUZZ_MOTION_SOURCES PREPEND ${PROJECT_SOURCE_DIR}/libmotion/src/)
 add_library(motion_io_fuzz STATIC ${FUZZ_MOTION_SOURCES})

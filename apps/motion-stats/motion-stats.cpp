@@ -3,7 +3,7 @@
 
 #include "common/app.h"
 #include "common/args.h"
-#include "motion/core/normalize.h"
+#include "motion/data/normalize.h"
 #include "common/record_io.h"
 
 int main(int argc, char** argv) {

@@ -21,7 +21,7 @@
 #include "bipo/text_encoder.h"
 #include "bipo/tokenizer.h"
 #include "bipo/transformer.h"
-#include "motion/core/normalize.h"
+#include "motion/data/normalize.h"
 #include "motion/text/word_vectorizer.h"
 
 namespace bipo {

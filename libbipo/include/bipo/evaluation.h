@@ -17,7 +17,7 @@
 #include "bipo/evaluator.h"
 #include "motion/data/dataset.h"  // motion::Caption (a plain struct)
 #include "motion/eval/metrics.h"
-#include "motion/core/normalize.h"
+#include "motion/data/normalize.h"
 #include "motion/text/word_vectorizer.h"
 
 namespace bipo {

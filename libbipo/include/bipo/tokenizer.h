@@ -21,7 +21,7 @@
 
 #include "bipo/vqvae.h"
 #include "motion/core/array.h"
-#include "motion/core/normalize.h"
+#include "motion/data/normalize.h"
 #include "motion/core/record.h"
 
 namespace bipo {

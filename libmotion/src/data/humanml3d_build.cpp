@@ -15,7 +15,7 @@
 #include "motion/core/error.h"
 #include "motion/core/features.h"
 #include "motion/io/file.h"
-#include "motion/core/normalize.h"
+#include "motion/data/normalize.h"
 #include "motion/io/npy.h"
 #include "motion/io/zip.h"
 

@@ -15,7 +15,7 @@
 #include "motion/data/h5pack.h"
 #include "motion/io/file.h"
 #include "motion/core/mirror.h"
-#include "motion/core/normalize.h"
+#include "motion/data/normalize.h"
 #include "motion/io/npy.h"
 #include "motion/data/synthetic.h"
 #include "synthetic_internal.h"

@@ -17,7 +17,7 @@
 
 #include "bipo/evaluation.h"
 #include "bipo/evaluator.h"
-#include "motion/core/normalize.h"
+#include "motion/data/normalize.h"
 
 namespace bipo_train {
 

@@ -9,7 +9,6 @@
 #include <vector>
 
 #include "motion/core/array.h"
-#include "motion/io/npy.h"
 
 namespace motion {
 

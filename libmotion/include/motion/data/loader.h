@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "motion/core/array.h"
-#include "motion/core/normalize.h"
+#include "motion/data/normalize.h"
 
 namespace motion {
 

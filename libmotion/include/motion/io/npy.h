@@ -9,33 +9,9 @@
 #include <string>
 #include <vector>
 
-#include "motion/core/array.h"
+#include "motion/core/array.h"  // DType, NpyArray, make_npy
 
 namespace motion {
-
-enum class DType : uint8_t { kBool, kI8, kU8, kI16, kU16, kI32, kU32, kI64, kU64, kF16, kF32, kF64 };
-
-size_t dtype_size(DType t);
-// NumPy's name: "float32", "int64", ...
-const char* dtype_name(DType t);
-// The .npy descr: "<f4", "|u1", ...
-std::string dtype_descr(DType t);
-
-template <typename T>
-DType dtype_of();
-
-// An array as it sits in a .npy file: dtype, shape and little-endian C-order bytes.
-struct NpyArray {
-  DType dtype = DType::kF32;
-  Shape shape;
-  std::vector<uint8_t> bytes;
-
-  int64_t numel() const { return shape_numel(shape); }
-
-  // Converts element-wise to T (any numeric dtype; float16 included).
-  template <typename T>
-  Array<T> to() const;
-};
 
 // Parses a whole .npy image. `what` names the source in error messages.
 NpyArray parse_npy(const uint8_t* data, size_t size, const std::string& what);
@@ -48,8 +24,6 @@ IntArray read_npy_i64(const std::string& path);
 
 // Serializes to a version 1.0 image (2.0 when the header does not fit in 65535 bytes).
 std::vector<uint8_t> encode_npy(const NpyArray& a);
-template <typename T>
-NpyArray make_npy(const Array<T>& a);
 
 // Writes atomically (temporary file + rename). "-" writes to stdout.
 void write_npy(const std::string& path, const NpyArray& a);

@@ -1,4 +1,4 @@
-#include "motion/core/normalize.h"
+#include "motion/data/normalize.h"
 
 #include <catch2/catch.hpp>
 
