@@ -3,6 +3,11 @@ file(GLOB BIPO_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 add_library(bipo STATIC ${BIPO_SOURCES})
 target_include_directories(bipo PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(bipo PUBLIC motion ${TORCH_LIBRARIES} fmt::fmt)
+# c10d (bipo/dist.h) is in libtorch_cpu; its Gloo headers come from libgloo-dev.
+find_library(BIPO_GLOO_LIBRARY gloo)
+if(BIPO_GLOO_LIBRARY)
+  target_link_libraries(bipo PRIVATE ${BIPO_GLOO_LIBRARY})
+endif()
 target_compile_options(bipo PUBLIC -Wno-unused-parameter)
 target_precompile_headers(bipo PRIVATE <torch/torch.h>)
 

@@ -14,7 +14,7 @@
 # WORK_DIR (default work/default, as train_default.sh) must hold the synthetic dataset; the runs go
 # to WORK_DIR/bipo_<name>/, each run's two evaluations (AR only, AR + refinement) to
 # WORK_DIR/eval_<name>_{ar,refine}.md and the whole table to WORK_DIR/ablation.md.
-# Environment: BIPO_BUILD, BIPO_ITERS 1200, BIPO_BATCH 32, BIPO_DIM 64, BIPO_LAYERS 2,
+# Environment: RANKS 1, BIPO_BUILD, BIPO_ITERS 1200, BIPO_BATCH 32, BIPO_DIM 64, BIPO_LAYERS 2,
 # BIPO_HEADS 4 (as train_default.sh), JOBS 2 (runs trained or evaluated at once, one core each),
 # REPEATS 20 (motion-eval repeats, the protocol's), MM on|off (MultiModality, default off: at the
 # default size one plain repeat takes ~30 s on a core, and --mm on adds ~70 min per evaluation),
@@ -26,6 +26,9 @@ build=${BIPO_BUILD:-$here/build}
 work=${1:-$here/work/default}
 models=${2:-$here/models}
 bin=$build/bin
+# RANKS=N > 1: each training runs data-parallel as N one-thread processes (scripts/dist_local.sh).
+launch=()
+if [ "${RANKS:-1}" -gt 1 ]; then launch=("$here/scripts/dist_local.sh" "$RANKS" --threads 1 --); fi
 data=$work/synthetic
 export BIPO_MODELS_DIR=$models
 [ -f "$data/train.txt" ] || { echo "ablation.sh: error: no dataset in $data (run pipelines/train_default.sh first)" >&2; exit 1; }
@@ -48,7 +51,7 @@ train() {  # name flags...
   out=$(output_of "$name")
   [ -f "$out" ] && return 0
   mkdir -p "$work/bipo_$name"
-  "$bin/motion-train-bipo" "$data" --split train --tokenizer "$models/tokenizer.tok" --text-encoder builtin \
+  "${launch[@]}" "$bin/motion-train-bipo" "$data" --split train --tokenizer "$models/tokenizer.tok" --text-encoder builtin \
     -o "$out" --run "$work/bipo_$name" --cache-dir "$work/cache" \
     --embed-dim "${BIPO_DIM:-64}" --layers "${BIPO_LAYERS:-2}" --heads "${BIPO_HEADS:-4}" \
     --iters "${BIPO_ITERS:-1200}" --batch "${BIPO_BATCH:-32}" --lr 1e-3 --milestones 900 --gamma 0.2 \

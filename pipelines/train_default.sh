@@ -19,6 +19,9 @@
 #   TEXT_EPOCHS   20      VQ_ITERS 1700    VQ_WARMUP 300    VQ_BATCH 64    EVAL_ITERS 1000
 #   BIPO_ITERS    1200    BIPO_BATCH 32    BIPO_DIM 64    BIPO_LAYERS 2    BIPO_HEADS 4
 #   THREADS       2 (torch threads per job)
+#   RANKS         1: with N > 1, motion-train-vq and motion-train-bipo run data-parallel as N
+#                 processes of one thread each (scripts/dist_local.sh; docs/distributed.md), the
+#                 same training as one process
 # Each step is skipped when its output exists; delete the file to redo it.
 set -euo pipefail
 
@@ -28,6 +31,15 @@ work=${1:-$here/work/default}
 models=${2:-$here/models}
 bin=$build/bin
 threads=${THREADS:-2}
+ranks=${RANKS:-1}
+launch=()
+if [ "$ranks" -gt 1 ]; then
+  launch=("$here/scripts/dist_local.sh" "$ranks" --threads 1 --)
+  vq_threads=1
+else
+  vq_threads=$threads
+fi
+export RANKS=$ranks
 mkdir -p "$work" "$models"
 # The model records the text encoder as "builtin" (the models/ default), not as a path.
 export BIPO_MODELS_DIR=$models
@@ -47,9 +59,9 @@ if [ ! -f "$models/builtin_text.safetensors" ]; then
 fi
 
 if [ ! -f "$models/tokenizer.tok" ]; then
-  "$bin/motion-train-vq" "$data" -o "$work/vq" --root-width 32 --width 64 --batch "${VQ_BATCH:-64}" \
+  "${launch[@]}" "$bin/motion-train-vq" "$data" -o "$work/vq" --root-width 32 --width 64 --batch "${VQ_BATCH:-64}" \
     --warmup "${VQ_WARMUP:-300}" --iters "${VQ_ITERS:-1700}" --milestones 3000 --eval-every 500 --val-clips 150 \
-    --threads "$threads" --seed 1
+    --threads "$vq_threads" --seed 1
   cp "$work/vq/best.tok" "$models/tokenizer.tok"
 fi
 

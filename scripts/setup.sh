@@ -5,7 +5,7 @@ set -euo pipefail
 
 packages=(
   build-essential cmake ninja-build pkg-config
-  libtorch-dev libeigen3-dev libopencv-dev libhdf5-dev
+  libtorch-dev libgloo-dev libeigen3-dev libopencv-dev libhdf5-dev
   libcli11-dev libfmt-dev catch2 zlib1g-dev nlohmann-json3-dev libicu-dev
   ffmpeg libopenblas0-pthread unzip
   python3 python3-numpy

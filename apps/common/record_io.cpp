@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <cstdlib>
 
 #include "app.h"
 #include "motion/core/error.h"
@@ -67,6 +68,62 @@ void require_finite(const motion::FloatArray& a, const char* what) {
       throw motion::Error(fmt::format("{}: expected finite values, got {} at frame {}, column {}", what,
                                       a.data[i], i / row, i % row));
   }
+}
+
+CLI::Option* add_shard(CLI::App& cli, std::string& spec) {
+  return cli
+      .add_option("--shard", spec,
+                  "Process only shard I of N: the I-th of N contiguous blocks of the input's records, so that the "
+                  "outputs of shards 0..N-1 concatenated in order are the single-process output (each record's "
+                  "seed depends on the record, not on the shard). Default: RANK/WORLD_SIZE or "
+                  "SLURM_PROCID/SLURM_NTASKS when set")
+      ->type_name("I/N");
+}
+
+motion::ShardSpec resolve_shard(const std::string& spec) {
+  if (!spec.empty()) return motion::parse_shard(spec);
+  for (auto [r, w] : {std::pair{"RANK", "WORLD_SIZE"}, std::pair{"SLURM_PROCID", "SLURM_NTASKS"}}) {
+    const char* rv = std::getenv(r);
+    const char* wv = std::getenv(w);
+    if (rv && wv && *rv && *wv) return motion::parse_shard(fmt::format("{}/{}", rv, wv));
+  }
+  return {};
+}
+
+ShardedInput::ShardedInput(const std::string& path, const std::string& split, const motion::ShardSpec& shard,
+                           motion::RecordKind dataset_kind) {
+  if (shard.count > 1) {
+    std::tie(begin_, end_) = motion::shard_range(motion::count_records(path, split, dataset_kind), shard.index,
+                                                 shard.count);
+    if (shard.index > 0) info("shard {}/{}: records {}..{}", shard.index, shard.count, begin_, end_ - 1);
+  }
+  src_ = open_input(path, split, dataset_kind);
+}
+
+std::optional<motion::Record> ShardedInput::next() {
+  while (end_ < 0 || index_ < end_) {
+    auto r = src_->next();
+    if (!r) return std::nullopt;
+    if (index_++ >= begin_) return r;
+  }
+  return std::nullopt;
+}
+
+void for_each_record(ShardedInput& src, const std::function<void(motion::Record&)>& fn) {
+  Progress progress(tool_name(), -1);
+  while (auto r = src.next()) {
+    try {
+      fn(*r);
+    } catch (const std::exception& e) {
+      throw motion::Error(fmt::format("{}: {}", src.where(*r), e.what()));
+    }
+    progress.tick();
+  }
+}
+
+std::string ShardedInput::where(const motion::Record& r) const {
+  return r.name.empty() ? fmt::format("{}: record {}", what(), index())
+                        : fmt::format("{}: record {} ('{}')", what(), index(), r.name);
 }
 
 }  // namespace app

@@ -2,14 +2,17 @@
 // progress bar, and check what a record holds.
 #pragma once
 
+#include <CLI/CLI.hpp>
+
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "motion/core/array.h"
 #include "motion/core/error.h"
-#include "motion/stream/record_source.h"
 #include "motion/core/skeleton.h"
+#include "motion/stream/record_source.h"
 
 namespace app {
 
@@ -33,5 +36,32 @@ const motion::Skeleton& skeleton_of_features(const motion::FloatArray& feats);
 const motion::Skeleton& skeleton_of_joints(const motion::FloatArray& joints);
 // Throws motion::Error naming the first NaN/inf (frame and column) of a float payload.
 void require_finite(const motion::FloatArray& a, const char* what);
+
+// --shard I/N of a batch job. Without the flag, the shard comes from torchrun's RANK/WORLD_SIZE
+// or Slurm's SLURM_PROCID/SLURM_NTASKS when they are set, else 0/1 (everything).
+CLI::Option* add_shard(CLI::App& cli, std::string& spec);
+motion::ShardSpec resolve_shard(const std::string& spec);
+
+// An input limited to one shard's contiguous block of records (motion::shard_range), with each
+// record's place in the whole input. With shard 0/1 it is the plain input (stdin included).
+class ShardedInput {
+ public:
+  ShardedInput(const std::string& path, const std::string& split, const motion::ShardSpec& shard,
+               motion::RecordKind dataset_kind = motion::RecordKind::kFeatures);
+  // The next record of the block and its index in the whole input; nullopt after the block.
+  std::optional<motion::Record> next();
+  int64_t index() const { return index_ - 1; }  // of the record last returned
+  int64_t begin() const { return begin_; }
+  const std::string& what() const { return src_->what(); }
+  // "'<input>': record <index> ('<name>')" for errors.
+  std::string where(const motion::Record& r) const;
+
+ private:
+  std::unique_ptr<motion::RecordSource> src_;
+  int64_t begin_ = 0, end_ = -1, index_ = 0;
+};
+
+// for_each_record over a shard's block (errors name the record's place in the whole input).
+void for_each_record(ShardedInput& src, const std::function<void(motion::Record&)>& fn);
 
 }  // namespace app

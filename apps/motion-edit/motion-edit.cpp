@@ -26,7 +26,7 @@ int main(int argc, char** argv) {
     app::CommonOptions o;
     app::ModelOptions m;
     bipo::EditorOptions eo;
-    std::string in, frames, parts, condition;
+    std::string in, frames, parts, condition, shard;
     bool inpaint = false, outpaint = false, prefix = false, suffix = false;
     app::add_input(*cli, in);
     app::add_output(*cli, o);
@@ -50,7 +50,9 @@ int main(int argc, char** argv) {
     cli->add_option("--crossfade", eo.crossfade, "Frames blended inside each border of an edit (features, joints)")
         ->check(CLI::Range(0, 200));
     app::add_sample_options(*cli, eo.sample, "With --allow-length-change: skip the refinement passes");
-    cli->add_option("--batch", eo.batch, "Records edited together")->check(app::positive());
+    cli->add_option("--batch", eo.batch, "Records edited together (the output does not depend on it)")
+        ->check(app::positive());
+    app::add_shard(*cli, shard);
     app::parse(*cli, argc, argv);
     app::apply_threads(o);
     if (!frames.empty()) eo.frames = bipo::parse_frame_windows(frames);
@@ -70,14 +72,12 @@ int main(int argc, char** argv) {
       eo.conditions = bipo::read_condition_rows(condition, model.transformer->config().clip_dim);
       eo.conditions_name = condition;
     }
+    app::ShardedInput src(in, o.split, app::resolve_shard(shard));
+    eo.first_index = src.begin();  // condition rows and seeds follow the record's place in the input
     bipo::Editor editor(model, condition.empty() ? app::make_text_encoder(model, m) : nullptr, eo);
     auto sink = app::open_output(o.output);
-    auto src = app::open_input(in, o.split);
-    for (int64_t index = 0; auto r = src->next(); ++index) {
-      const std::string what = r->name.empty() ? fmt::format("{}: record {}", src->what(), index)
-                                               : fmt::format("{}: record {} ('{}')", src->what(), index, r->name);
-      for (const auto& rec : editor.add(std::move(*r), what)) sink->write(rec);
-    }
+    while (auto r = src.next())
+      for (const auto& rec : editor.add(std::move(*r), src.where(*r))) sink->write(rec);
     for (const auto& rec : editor.finish()) sink->write(rec);
     sink->close();
     return 0;

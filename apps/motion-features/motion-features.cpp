@@ -20,6 +20,8 @@ int main(int argc, char** argv) {
     app::add_output(*cli, o);
     app::add_split(*cli, o);
     app::add_log_level(*cli);
+    std::string shard;
+    app::add_shard(*cli, shard);
     cli->add_flag("--no-uniform-skeleton", no_uniform,
                   "Skip retargeting to the target bone lengths (inputs that already have them)");
     cli->add_option("--feet-threshold", fo.feet_threshold,
@@ -30,9 +32,9 @@ int main(int argc, char** argv) {
     fo.uniform_skeleton = !no_uniform;
     fo.validate();
 
-    auto src = app::open_input(in, o.split, motion::RecordKind::kJoints);
+    app::ShardedInput src(in, o.split, app::resolve_shard(shard), motion::RecordKind::kJoints);
     auto sink = app::open_output(o.output);
-    app::for_each_record(*src, [&](motion::Record& r) {
+    app::for_each_record(src, [&](motion::Record& r) {
       app::require_kind(r, motion::RecordKind::kJoints);
       const auto joints = r.floats();  // [T, 22, 3]
       app::require_finite(joints, "joints");

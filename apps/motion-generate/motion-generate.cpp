@@ -25,7 +25,7 @@ int main(int argc, char** argv) {
     app::CommonOptions o;
     app::ModelOptions m;
     bipo::GeneratorOptions go;
-    std::string in, text_file, condition;
+    std::string in, text_file, condition, shard;
     std::vector<std::string> texts;
     int64_t length = 0;
     cli->add_option("input", in, "Records whose first caption is the prompt")->type_name("IN");
@@ -42,7 +42,9 @@ int main(int argc, char** argv) {
     app::add_sample_options(*cli, go.sample, "Skip the bidirectional refinement passes");
     cli->add_option("--length", length, "Force the length in frames (4..200; default: the model's END)")
         ->check(CLI::Range(4, 200));
-    cli->add_option("--batch", go.batch, "Motions generated together")->check(app::positive());
+    cli->add_option("--batch", go.batch, "Motions generated together (the output does not depend on it)")
+        ->check(app::positive());
+    app::add_shard(*cli, shard);
     app::add_output_kind(*cli, m, "Output: features (default, what motion-render reads), joints or tokens");
     app::parse(*cli, argc, argv);
     app::apply_threads(o);
@@ -69,13 +71,18 @@ int main(int argc, char** argv) {
     }
     if (prompts.empty()) throw bipo::Error("no prompt: give --text, --text-file, --condition or an input with captions");
 
+    // A shard generates its block of the prompts; each motion's seed follows its prompt's place.
+    const auto sh = app::resolve_shard(shard);
+    const auto [p0, p1] = motion::shard_range(static_cast<int64_t>(prompts.size()), sh.index, sh.count);
+    prompts = std::vector<bipo::Prompt>(prompts.begin() + p0, prompts.begin() + p1);
+    go.first_index = p0;
     go.seed = o.seed;
     go.output = bipo::parse_motion_output(m.output);
     go.warn = [](const std::string& msg) { app::warn("{}", msg); };
     const bipo::Model model = app::load_model(o, m);
     const bool need_text = std::any_of(prompts.begin(), prompts.end(), [](const auto& p) { return p.condition_row < 0; });
     const bipo::Generator generator(model, need_text ? app::make_text_encoder(model, m) : nullptr, go);
-    const auto out = generator.generate(prompts);
+    const auto out = prompts.empty() ? std::vector<motion::Record>{} : generator.generate(prompts);
     auto sink = app::open_output(o.output);
     for (const auto& r : out) sink->write(r);
     sink->close();

@@ -16,6 +16,7 @@ int main(int argc, char** argv) {
     std::string in;
     int batch = 64;
     bool stats = false;
+    std::string shard;
     app::add_input(*cli, in);
     app::add_output(*cli, o);
     app::add_tokenizer_model(*cli, o, "Tokenizer file (motion-train-vq / motion-import-vq)");
@@ -23,6 +24,7 @@ int main(int argc, char** argv) {
     app::add_threads(*cli, o);
     app::add_split(*cli, o);
     app::add_log_level(*cli);
+    app::add_shard(*cli, shard);
     cli->add_option("--batch", batch, "Records per forward pass")->check(CLI::PositiveNumber);
     cli->add_flag("--stats", stats, "At the end, print per part the codebook usage (distinct codes) and perplexity, "
                   "and clips/s, on stderr");
@@ -32,7 +34,7 @@ int main(int argc, char** argv) {
     const bipo::Tokenizer tok = app::load_tokenizer(o);
     bipo::RecordTokenizer encoder(tok, batch);
     bipo::CodeUsage usage(tok.config());
-    auto src = app::open_input(in, o.split);
+    app::ShardedInput src(in, o.split, app::resolve_shard(shard));
     auto sink = app::open_output(o.output);
     int64_t n_clips = 0;
     auto write = [&](const std::vector<motion::Record>& recs) {
@@ -42,10 +44,7 @@ int main(int argc, char** argv) {
         if (stats) usage.add(r.ints());
       }
     };
-    for (int64_t index = 0; auto r = src->next(); ++index) {
-      const std::string what = fmt::format("{}: record {} ('{}')", src->what(), index, r->name);
-      write(encoder.add(std::move(*r), what));
-    }
+    while (auto r = src.next()) write(encoder.add(std::move(*r), src.where(*r)));
     write(encoder.finish());
     sink->close();
     if (stats) {

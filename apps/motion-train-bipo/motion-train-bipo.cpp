@@ -26,6 +26,7 @@ int main(int argc, char** argv) {
     bipo::TransformerRunOptions r;
     auto& cfg = r.config;
     auto& t = r.train;
+    app::DistOptions d;
     bool no_ba = false, no_po = false;
     app::add_input(*cli, r.input);
     app::add_output(*cli, o)->required();
@@ -52,7 +53,8 @@ int main(int argc, char** argv) {
     cli->add_option("--heads", cfg.n_head, "Attention heads")->check(app::positive());
     cli->add_option("--dropout", cfg.dropout, "Dropout");
     cli->add_option("--iters", r.iters, "Training iterations")->check(app::positive());
-    cli->add_option("--batch", r.batch, "Batch size")->check(app::positive());
+    cli->add_option("--batch", r.batch, "Global batch size: with N ranks each trains on its 1/N of every batch, "
+                    "so that the run is the same training as one process")->check(app::positive());
     cli->add_option("--save-every", r.save_every, "Checkpoint every N iterations")->check(app::positive());
     cli->add_option("--lr", t.lr, "Learning rate");
     cli->add_option("--milestones", t.milestones, "MultiStepLR milestones")->delimiter(',');
@@ -65,6 +67,7 @@ int main(int argc, char** argv) {
     cli->add_option("--pkeep", t.pkeep, "Input tokens kept (the others become MASK)");
     cli->add_flag("--no-bidirectional", no_ba, "Ablation: no bidirectional pass (no BA)");
     cli->add_flag("--no-occlusion", no_po, "Ablation: no Partial Occlusion (no PO)");
+    app::add_dist_options(*cli, d);
     app::parse(*cli, argc, argv);
     app::apply_threads(o);
     r.output = o.output;
@@ -89,6 +92,7 @@ int main(int argc, char** argv) {
       if (tty) fmt::print(stderr, "\r{} ", line), drawn = true;
       else app::info("{}", line);
     };
+    r.dist = app::join_dist(d);
     bipo::run_transformer_training(r);
     return 0;
   });

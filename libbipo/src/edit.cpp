@@ -121,8 +121,8 @@ torch::Tensor edit_with_length_change(BipoTransformer& model, const torch::Tenso
     auto fill = torch::zeros({1, kNumParts, T}, torch::kBool);
     for (int64_t n = P; n < T; ++n)
       if ((n - P) % 2 == 0) fill.select(2, n).fill_(true);  // even offsets of the generated span
-    auto gen = at::detail::createCPUGenerator(opts.seed ^ 0x9e3779b97f4a7c15ULL);
-    tokens = fill_masked(model, clip, tokens, fill, opts, gen, /*ban_end=*/false);
+    auto gens = sampling_streams(opts, 1, kRefineSalt);
+    tokens = fill_masked(model, clip, tokens, fill, opts, gens, /*ban_end=*/false);
   }
   const int64_t L = decode_lengths(tokens)[0].item<int64_t>();
   auto out = tokens[0].narrow(1, 0, std::max<int64_t>(L, P)).clone();
@@ -153,6 +153,7 @@ std::vector<torch::Tensor> edit_tokens(BipoTransformer& model, const torch::Tens
     if (requests[i].allow_length_change) {
       SampleOptions o = opts;
       o.seed = opts.seed + i;
+      if (!opts.row_seeds.empty()) o.row_seeds = {opts.row_seeds.at(i)};
       out[i] = edit_with_length_change(model, clip.narrow(0, i, 1), requests[i], o);
     } else {
       fixed.push_back(static_cast<int64_t>(i));
@@ -170,8 +171,15 @@ std::vector<torch::Tensor> edit_tokens(BipoTransformer& model, const torch::Tens
     fill[b].narrow(1, 0, M).copy_(r.regenerate_mask());
   }
   auto sub_clip = clip.index_select(0, torch::tensor(fixed, torch::kLong));
-  auto gen = at::detail::createCPUGenerator(opts.seed);
-  auto filled = fill_masked(model, sub_clip, tokens, fill, opts, gen, /*ban_end=*/true);
+  SampleOptions fo = opts;
+  if (!opts.row_seeds.empty()) {
+    if (opts.row_seeds.size() != requests.size())
+      throw Error(fmt::format("edit: {} row seeds for {} requests", opts.row_seeds.size(), requests.size()));
+    fo.row_seeds.clear();
+    for (auto i : fixed) fo.row_seeds.push_back(opts.row_seeds[i]);
+  }
+  auto gens = sampling_streams(fo, B);
+  auto filled = fill_masked(model, sub_clip, tokens, fill, fo, gens, /*ban_end=*/true);
   for (int64_t b = 0; b < B; ++b) {
     const int64_t M = requests[fixed[b]].tokens.size(1);
     out[fixed[b]] = filled[b].narrow(1, 0, M).clone();

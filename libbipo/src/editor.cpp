@@ -5,6 +5,7 @@
 #include <algorithm>
 
 #include "bipo/error.h"
+#include "bipo/generator.h"
 #include "bipo/token_io.h"
 #include "motion/core/features.h"
 #include "motion/core/splice.h"
@@ -120,7 +121,7 @@ std::vector<motion::Record> Editor::add(motion::Record r, const std::string& wha
     it.request.validate(model_.transformer->config());
     const auto& text = opts_.text;
     if (opts_.conditions.defined()) {
-      const int64_t row = opts_.conditions.size(0) == 1 ? 0 : index;
+      const int64_t row = opts_.conditions.size(0) == 1 ? 0 : opts_.first_index + index;
       if (row >= opts_.conditions.size(0))
         throw Error(fmt::format("no condition row {} in '{}' ({} rows)", row, opts_.conditions_name,
                                 opts_.conditions.size(0)));
@@ -131,6 +132,7 @@ std::vector<motion::Record> Editor::add(motion::Record r, const std::string& wha
       it.caption = text.empty() ? r.captions[0] : text;
       check_prompt(it.caption);
     }
+    it.index = opts_.first_index + index;
     it.source = std::move(r);
     pending_.push_back(std::move(it));
   } catch (const std::exception& e) {
@@ -153,7 +155,9 @@ std::vector<motion::Record> Editor::flush() {
   std::vector<motion::Record> result;
   if (pending_.empty()) return result;
   SampleOptions so = opts_.sample;
-  so.seed = opts_.seed * 1000003ULL + n_batches_++;
+  so.seed = opts_.seed;
+  so.row_seeds.clear();
+  for (const auto& it : pending_) so.row_seeds.push_back(record_seed(opts_.seed, it.index));
   std::vector<EditRequest> reqs;
   std::vector<std::string> caps;
   std::vector<torch::Tensor> conds;
@@ -170,10 +174,12 @@ std::vector<motion::Record> Editor::flush() {
     if (!pending_[i].features_in) in_codes.push_back(to_codes(pending_[i].request.tokens));
   }
   const bool as_tokens = opts_.output == MotionOutput::kTokens;
+  // Decoded one record at a time: batched kernels round differently with the batch size, and
+  // the output must not depend on it.
   std::vector<motion::FloatArray> decoded, decoded_in;
   if (!as_tokens) {
-    decoded = model_.tokenizer->detokenize(codes, static_cast<int>(opts_.batch));
-    if (!in_codes.empty()) decoded_in = model_.tokenizer->detokenize(in_codes, static_cast<int>(opts_.batch));
+    for (const auto& c : codes) decoded.push_back(model_.tokenizer->detokenize(c));
+    for (const auto& c : in_codes) decoded_in.push_back(model_.tokenizer->detokenize(c));
   }
   size_t next_in = 0;
   for (size_t i = 0; i < pending_.size(); ++i) {

@@ -60,7 +60,29 @@ torch::Tensor cut_tokens(const torch::Tensor& tokens, int64_t length) {
   return tokens.narrow(1, 0, length).clone();
 }
 
+std::vector<torch::Generator> sampling_streams(const SampleOptions& opts, int64_t B, uint64_t salt) {
+  std::vector<torch::Generator> gens;
+  if (opts.row_seeds.empty()) {
+    gens.push_back(at::detail::createCPUGenerator(opts.seed ^ salt));
+    return gens;
+  }
+  if (static_cast<int64_t>(opts.row_seeds.size()) != B)
+    throw Error(fmt::format("sampling: {} row seeds for a batch of {}", opts.row_seeds.size(), B));
+  for (auto s : opts.row_seeds) gens.push_back(at::detail::createCPUGenerator(s ^ salt));
+  return gens;
+}
+
 namespace {
+
+// logits [B * 6, 513] -> [B * 6]: one stream for all rows, or batch row b's 6 parts from gens[b].
+torch::Tensor sample_rows(const torch::Tensor& logits, const SampleOptions& opts, std::vector<torch::Generator>& gens,
+                          bool ban_end) {
+  if (gens.size() == 1 || opts.greedy) return sample_tokens(logits, opts, gens[0], ban_end);
+  std::vector<torch::Tensor> out;
+  for (size_t b = 0; b < gens.size(); ++b)
+    out.push_back(sample_tokens(logits.narrow(0, static_cast<int64_t>(b) * kNumParts, kNumParts), opts, gens[b], ban_end));
+  return torch::cat(out);
+}
 
 void check_clip(BipoTransformer& model, const torch::Tensor& clip) {
   if (clip.dim() != 2 || clip.size(1) != model->config().clip_dim || clip.size(0) < 1)
@@ -80,8 +102,8 @@ ArTrace run_ar_phase(BipoTransformer& model, const torch::Tensor& clip, const Sa
   check_clip(model, clip);
   opts.validate(model->config());
   torch::NoGradGuard ng;
-  auto gen = at::detail::createCPUGenerator(opts.seed);
   const int64_t B = clip.size(0);
+  auto gens = sampling_streams(opts, B);
   const int64_t steps = opts.length > 0 ? opts.length : model->config().block_size;
   const int64_t P = prefix.defined() ? prefix.size(2) : 0;
   if (prefix.defined() && (prefix.dim() != 3 || prefix.size(0) != B || prefix.size(1) != kNumParts || P > steps))
@@ -107,7 +129,7 @@ ArTrace run_ar_phase(BipoTransformer& model, const torch::Tensor& clip, const Sa
     }
     tr.logits.select(1, k).copy_(logits);
     const bool ban_end = opts.length > 0;
-    auto next = sample_tokens(logits.view({B * kNumParts, kNumClasses}), opts, gen, ban_end).view({B, kNumParts});
+    auto next = sample_rows(logits.view({B * kNumParts, kNumClasses}), opts, gens, ban_end).view({B, kNumParts});
     if (k < P) next = prefix.select(2, k);
     tr.tokens.select(2, k).copy_(next);
   }
@@ -117,7 +139,16 @@ ArTrace run_ar_phase(BipoTransformer& model, const torch::Tensor& clip, const Sa
 torch::Tensor fill_masked(BipoTransformer& model, const torch::Tensor& clip, const torch::Tensor& tokens,
                           const torch::Tensor& fill, const SampleOptions& opts, torch::Generator& gen,
                           bool ban_end) {
+  std::vector<torch::Generator> gens = {gen};
+  return fill_masked(model, clip, tokens, fill, opts, gens, ban_end);
+}
+
+torch::Tensor fill_masked(BipoTransformer& model, const torch::Tensor& clip, const torch::Tensor& tokens,
+                          const torch::Tensor& fill, const SampleOptions& opts, std::vector<torch::Generator>& gens,
+                          bool ban_end) {
   check_clip(model, clip);
+  if (gens.empty() || (gens.size() != 1 && static_cast<int64_t>(gens.size()) != clip.size(0)))
+    throw Error(fmt::format("fill: {} generators for a batch of {}", gens.size(), clip.size(0)));
   const int64_t B = clip.size(0), T = tokens.size(2);
   if (tokens.dim() != 3 || tokens.size(0) != B || tokens.size(1) != kNumParts || fill.sizes() != tokens.sizes())
     throw Error(fmt::format("fill: tokens and fill mask must be [{}, 6, T], got {} and {}", B, shape_of(tokens),
@@ -136,7 +167,7 @@ torch::Tensor fill_masked(BipoTransformer& model, const torch::Tensor& clip, con
     std::vector<torch::Tensor> rows;
     for (auto& o : out) rows.push_back(o.squeeze(1));
     auto logits = stack_logits(rows).view({B * kNumParts, kNumClasses});
-    auto next = sample_tokens(logits, opts, gen, ban_end).view({B, kNumParts});
+    auto next = sample_rows(logits, opts, gens, ban_end).view({B, kNumParts});
     auto col = work.select(2, n);
     col.copy_(torch::where(f.select(2, n), next, col));
   }
@@ -151,7 +182,7 @@ GenerateResult generate(BipoTransformer& model, const torch::Tensor& clip, const
   const auto tr = run_ar_phase(model, clip, opts);
   // The refinement continues the AR phase's random stream from a derived seed, so that
   // --no-refine and the full run share their phase-1 tokens.
-  auto gen = at::detail::createCPUGenerator(opts.seed ^ 0x9e3779b97f4a7c15ULL);
+  auto gens = sampling_streams(opts, B, kRefineSalt);
   GenerateResult r;
   torch::Tensor fill;
   bool ban_end = false;
@@ -169,7 +200,7 @@ GenerateResult generate(BipoTransformer& model, const torch::Tensor& clip, const
     ban_end = true;
   }
   r.phase1 = r.tokens.clone();
-  if (opts.refine) r.tokens = fill_masked(model, clip, r.tokens, fill, opts, gen, ban_end);
+  if (opts.refine) r.tokens = fill_masked(model, clip, r.tokens, fill, opts, gens, ban_end);
   r.lengths = decode_lengths(r.tokens);
   return r;
 }

@@ -27,6 +27,17 @@ std::vector<Prompt> read_prompt_file(const std::string& path, int64_t frames, si
   return prompts;
 }
 
+uint64_t record_seed(uint64_t seed, int64_t index, int64_t sample) {
+  uint64_t z = seed;
+  for (uint64_t v : {static_cast<uint64_t>(index), static_cast<uint64_t>(sample)}) {
+    z += 0x9e3779b97f4a7c15ULL * (v + 1);
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+    z ^= z >> 31;
+  }
+  return z;
+}
+
 void GeneratorOptions::validate() const {
   if (samples < 1) throw Error(fmt::format("generate: samples {} is not >= 1", samples));
   if (batch < 1) throw Error(fmt::format("generate: batch {} is not >= 1", batch));
@@ -70,12 +81,11 @@ std::vector<motion::Record> Generator::generate(const std::vector<Prompt>& promp
     for (int64_t s = 0; s < samples; ++s) by_length[prompts[p].frames / 4].push_back({p, s});
   std::vector<motion::Record> out(prompts.size() * samples);
   const std::string tok_hash = model_.tokenizer ? model_.tokenizer->hash() : model_.tokenizer_hash();
-  uint64_t batch_index = 0;
   for (auto& [tokens_len, jobs] : by_length) {
     if (tokens_len > model->config().max_tokens())
       throw Error(fmt::format("length {} frames is more than the model's {} tokens", tokens_len * 4,
                               model->config().max_tokens()));
-    for (size_t b0 = 0; b0 < jobs.size(); b0 += opts_.batch, ++batch_index) {
+    for (size_t b0 = 0; b0 < jobs.size(); b0 += opts_.batch) {
       const size_t b1 = std::min(jobs.size(), b0 + static_cast<size_t>(opts_.batch));
       std::vector<torch::Tensor> conds;
       for (size_t j = b0; j < b1; ++j) {
@@ -83,8 +93,12 @@ std::vector<motion::Record> Generator::generate(const std::vector<Prompt>& promp
         conds.push_back(pr.condition_row >= 0 ? opts_.conditions[pr.condition_row] : text_->encode({pr.text})[0]);
       }
       SampleOptions so = opts_.sample;
-      so.seed = opts_.seed * 1000003ULL + batch_index;
+      so.seed = opts_.seed;
       so.length = tokens_len;
+      so.row_seeds.clear();
+      for (size_t j = b0; j < b1; ++j)
+        so.row_seeds.push_back(record_seed(opts_.seed, opts_.first_index + static_cast<int64_t>(jobs[j].prompt),
+                                           jobs[j].sample));
       const auto r = bipo::generate(model, torch::stack(conds), so);
       for (size_t j = b0; j < b1; ++j) {
         const auto& job = jobs[j];
@@ -109,11 +123,9 @@ std::vector<motion::Record> Generator::generate(const std::vector<Prompt>& promp
     }
   }
   if (opts_.output != MotionOutput::kTokens) {
-    // Decode in one batched pass; features are unnormalized [4 L, 263], joints [4 L, 22, 3].
-    std::vector<motion::Array<int32_t>> codes;
-    for (const auto& r : out) codes.push_back(r.ints());
-    const auto feats = model_.tokenizer->detokenize(codes);
-    for (size_t i = 0; i < out.size(); ++i) out[i] = decoded_record(out[i], feats[i], opts_.output);
+    // Decoded one motion at a time (batched kernels round differently with the batch size, and
+    // the output must not depend on it); features are unnormalized [4 L, 263], joints [4 L, 22, 3].
+    for (auto& r : out) r = decoded_record(r, model_.tokenizer->detokenize(r.ints()), opts_.output);
   }
   return out;
 }

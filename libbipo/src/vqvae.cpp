@@ -263,7 +263,9 @@ QuantizerImpl::Output QuantizerImpl::forward(const torch::Tensor& x, torch::Gene
     throw Error(fmt::format("quantizer: expected [B, {}, L], got {}", code_dim_, shape_of(x)));
   const int64_t n = x.size(0), l = x.size(2);
   const auto flat = x.permute({0, 2, 1}).contiguous().view({-1, code_dim_});  // [B*L, C]
-  if (is_training() && !initialized_) init_codebook(flat.detach(), rng);
+  // Every rank's latents in rank order (data-parallel training), else this batch's.
+  const auto all = is_training() && gather_ ? gather_(flat.detach()) : flat.detach();
+  if (is_training() && !initialized_) init_codebook(all, rng);
   Output out;
   {
     torch::NoGradGuard ng;
@@ -271,7 +273,12 @@ QuantizerImpl::Output QuantizerImpl::forward(const torch::Tensor& x, torch::Gene
   }
   const auto xd = dequantize(out.indices).detach();  // looked up before the update, as upstream
   if (is_training()) {
-    out.perplexity = update_codebook(flat.detach(), out.indices, rng);
+    torch::Tensor all_idx = out.indices;
+    if (gather_) {
+      torch::NoGradGuard ng;
+      all_idx = quantize(all);
+    }
+    out.perplexity = update_codebook(all, all_idx, rng);
   } else {
     torch::NoGradGuard ng;
     const auto count = torch::bincount(out.indices, {}, n_codes_).to(x.scalar_type());

@@ -70,7 +70,8 @@ std::string cache_key(const std::string& in, const std::string& split, const std
 // stream in `cache_dir`). Returns records with kind kTokens. `tok_hash` collects the hash the
 // token records carry.
 std::vector<motion::Record> read_tokens(const TransformerRunOptions& o, const std::string& in,
-                                        const std::string& split, const Tokenizer* tok, std::string& tok_hash) {
+                                        const std::string& split, const Tokenizer* tok, std::string& tok_hash,
+                                        bool write_cache = true) {
   const std::string key = tok ? cache_key(in, split, tok->hash()) : "";
   const std::string cache = key.empty() ? "" : (fs::path(o.cache_dir) / ("tokens-" + key + ".bipo")).string();
   std::vector<motion::Record> recs;
@@ -107,7 +108,7 @@ std::vector<motion::Record> read_tokens(const TransformerRunOptions& o, const st
     const auto toks = tok->tokenize(clips);
     for (size_t i = 0; i < features.size(); ++i) recs.push_back(tok->token_record(features[i], toks[i]));
     tok_hash = tok->hash();
-    if (!cache.empty()) {
+    if (!cache.empty() && write_cache) {
       fs::create_directories(o.cache_dir);
       motion::RecordSink sink(cache);
       for (const auto& r : recs) sink.write(r);
@@ -140,10 +141,43 @@ void fill_target(torch::Tensor row, const torch::Tensor& tk) {
   row.select(1, tk.size(1)).fill_(kEndId);
 }
 
+// What every rank must agree on before training: the recipe (without the input's path, which
+// may differ between machines), the model, and a hash of the data. Throws bipo::Error naming
+// the first rank and field that differ from rank 0's.
+void check_same_everywhere(DistGroup& dist, const nlohmann::json& fingerprint) {
+  const auto all = dist.all_gather_strings(fingerprint.dump(), "config");
+  const auto ref = nlohmann::json::parse(all[0]);
+  for (size_t r = 1; r < all.size(); ++r) {
+    if (all[r] == all[0]) continue;
+    const auto other = nlohmann::json::parse(all[r]);
+    std::string field = "?";
+    for (auto it = ref.begin(); it != ref.end(); ++it)
+      if (!other.contains(it.key()) || other.at(it.key()) != it.value()) {
+        field = fmt::format("'{}': {} on rank 0, {} on rank {}", it.key(), it.value().dump(),
+                            other.contains(it.key()) ? other.at(it.key()).dump() : "nothing", r);
+        break;
+      }
+    dist.barrier("reporting a config mismatch");  // every rank reads the strings before rank 0 exits
+    throw Error(fmt::format("rank {} was started with other flags or data than rank 0: {}", r, field));
+  }
+}
+
+uint64_t data_hash(const std::vector<Item>& items, const std::vector<std::string>& texts) {
+  uint64_t h = fnv1a64("", 0);
+  for (const auto& it : items) {
+    const auto t = it.tokens.contiguous();
+    h = fnv1a64(t.data_ptr(), t.nbytes(), h);
+    for (auto c : it.captions) h = fnv1a64(texts[c].data(), texts[c].size(), h);
+  }
+  return h;
+}
+
 }  // namespace
 
 void TransformerRunOptions::validate() const {
   if (output.empty()) throw Error("train: no output file");
+  if (dist && batch < dist->world_size())
+    throw Error(fmt::format("train: the global batch {} is smaller than the {} ranks", batch, dist->world_size()));
   if (iters < 1 || batch < 1 || save_every < 1 || log_every < 1 || val_items < 1)
     throw Error(fmt::format("train: iters ({}), batch ({}), save_every ({}), log_every ({}) and val_items ({}) "
                             "must be >= 1", iters, batch, save_every, log_every, val_items));
@@ -158,7 +192,10 @@ TransformerRunResult run_transformer_training(TransformerRunOptions o) {
   const std::string state = (fs::path(o.run_dir) / "last.state").string();
   const std::string best_path = (fs::path(o.run_dir) / "best.safetensors").string();
   auto& t = o.train;
-  fs::create_directories(o.run_dir);
+  DistGroup* dist = o.dist.get();
+  const bool lead = !dist || dist->rank() == 0;  // rank 0 validates and writes
+  if (!lead) o.log = nullptr, o.progress = nullptr;
+  if (lead) fs::create_directories(o.run_dir);
   fs::create_directories(o.cache_dir);
 
   // On resume the recorded recipe wins over the options: the run continues as it started.
@@ -186,7 +223,9 @@ TransformerRunResult run_transformer_training(TransformerRunOptions o) {
   if (!o.tokenizer.empty()) tok = std::make_unique<Tokenizer>(Tokenizer::load(o.tokenizer));
   std::string tok_hash;
   std::vector<std::string> texts, val_texts;
-  auto train_recs = read_tokens(o, o.input, o.split, tok.get(), tok_hash);
+  // Rank 0 reads (and caches) first; the others then find the caches it wrote.
+  if (dist && !lead) dist->barrier("waiting for rank 0 to read the data");
+  auto train_recs = read_tokens(o, o.input, o.split, tok.get(), tok_hash, lead);
   if (train_recs.empty()) throw Error("no training record in the input");
   auto items = to_items(train_recs, texts, o.config.max_tokens());
   train_recs.clear();
@@ -196,7 +235,7 @@ TransformerRunResult run_transformer_training(TransformerRunOptions o) {
       fs::exists(fs::path(o.input) / (o.val_split + ".txt")))
     val_in = o.input;
   if (!val_in.empty()) {
-    auto val_recs = read_tokens(o, val_in, val_in == o.input ? o.val_split : "all", tok.get(), tok_hash);
+    auto val_recs = read_tokens(o, val_in, val_in == o.input ? o.val_split : "all", tok.get(), tok_hash, lead);
     if (static_cast<int64_t>(val_recs.size()) > o.val_items) val_recs.resize(o.val_items);
     val = to_items(val_recs, val_texts, o.config.max_tokens());
   }
@@ -209,11 +248,13 @@ TransformerRunResult run_transformer_training(TransformerRunOptions o) {
   const auto feats = encode_cached(*enc, texts, text_cache_path(o.cache_dir, *enc));  // [N, dim]
   torch::Tensor val_feats;
   if (!val.empty()) val_feats = encode_cached(*enc, val_texts, text_cache_path(o.cache_dir, *enc));
+  if (dist && lead) dist->barrier("waiting for rank 0 to read the data");
 
   torch::manual_seed(o.seed);
   BipoTransformer model = o.resume ? load_transformer(last) : BipoTransformer(o.config);
   const int64_t S = model->config().block_size;
   TransformerTrainer trainer(model, t);
+  if (dist) trainer.set_dist(o.dist, o.batch);  // every replica starts from rank 0's weights
   std::mt19937_64 rng(o.seed);
   double best = 1e30;
   if (o.resume) {
@@ -221,7 +262,14 @@ TransformerRunResult run_transformer_training(TransformerRunOptions o) {
     extra >> rng >> best;
     if (!extra) throw Error(fmt::format("'{}': the sampler state is damaged", state));
     say(o, fmt::format("resuming '{}' at iteration {}/{}", o.run_dir, trainer.iteration(), o.iters));
+    const int recorded = std::stoi(resumed_meta.count("world_size") ? resumed_meta.at("world_size") : "1");
+    const int now = dist ? dist->world_size() : 1;
+    if (recorded != now)
+      say(o, fmt::format("warning: the run was trained on {} rank(s) and continues on {}: the batches and draws are "
+                         "the same, only dropout draws differ", recorded, now));
   }
+  // Dropout is the only per-rank stream (torch's default generator; rank 0 keeps the usual one).
+  if (dist && !lead) torch::manual_seed(o.seed + 1000003ULL * dist->rank() + trainer.iteration());
   if (!recipe.is_object())
     recipe = {{"iters", o.iters}, {"batch", o.batch}, {"seed", o.seed}, {"lr", t.lr}, {"gamma", t.gamma},
               {"weight_decay", t.weight_decay}, {"milestones", t.milestones}, {"lambda", t.lambda},
@@ -229,6 +277,19 @@ TransformerRunResult run_transformer_training(TransformerRunOptions o) {
               {"pkeep", t.pkeep}, {"bidirectional", t.bidirectional}, {"occlusion", t.occlusion},
               {"text_encoder_spec", o.text_encoder}, {"input", o.input}, {"split", o.split},
               {"train_clips", items.size()}};
+  if (dist) {
+    auto fp = recipe;
+    fp.erase("input");
+    fp["model"] = {{"embed_dim", model->config().embed_dim}, {"num_layers", model->config().num_layers},
+                   {"n_head", model->config().n_head}, {"dropout", model->config().dropout},
+                   {"clip_dim", model->config().clip_dim}, {"block_size", model->config().block_size}};
+    fp["data"] = fmt::format("{:016x}", data_hash(items, texts));
+    fp["val_clips"] = val.size();
+    fp["tokenizer"] = tok_hash;
+    fp["text_encoder_hash"] = enc->hash();
+    fp["iteration"] = trainer.iteration();
+    check_same_everywhere(*dist, fp);
+  }
 
   // The fixed validation batches: first caption, the whole clip, END then PAD.
   std::vector<TransformerBatch> val_batches;
@@ -265,14 +326,16 @@ TransformerRunResult run_transformer_training(TransformerRunOptions o) {
       m["tokenizer_file"] = fs::relative(fs::absolute(o.tokenizer), dir).string();
     }
     if (std::isfinite(val_loss)) m["val_loss"] = fmt::format("{:.6f}", val_loss);
+    m["world_size"] = std::to_string(dist ? dist->world_size() : 1);
     return m;
   };
 
   const std::string csv_path = (fs::path(o.run_dir) / "log.csv").string();
-  std::ofstream log(csv_path, o.resume ? std::ios::app : std::ios::trunc), extra_log;
+  std::ofstream log, extra_log;
+  if (lead) log.open(csv_path, o.resume ? std::ios::app : std::ios::trunc);
   const std::string header = "iteration,lr,loss,loss_ar,loss_bi,val_loss,val_ar,val_bi\n";
-  if (!o.resume) log << header;
-  if (!o.csv.empty()) {
+  if (lead && !o.resume) log << header;
+  if (lead && !o.csv.empty()) {
     extra_log.open(o.csv, o.resume ? std::ios::app : std::ios::trunc);
     if (!o.resume) extra_log << header;
   }
@@ -297,12 +360,21 @@ TransformerRunResult run_transformer_training(TransformerRunOptions o) {
         tk = rng() % 2 ? tk.narrow(1, 0, tk.size(1) - 1) : tk.narrow(1, 1, tk.size(1) - 1);
       fill_target(targets[b], tk);
     }
-    const auto s = trainer.step({targets, feats.index_select(0, torch::tensor(rows, torch::kLong))});
+    auto clip = feats.index_select(0, torch::tensor(rows, torch::kLong));
+    int64_t first = 0;
+    if (dist) {
+      // This rank's rows of the global batch.
+      const auto [b0, b1] = rank_slice(o.batch, dist->rank(), dist->world_size());
+      targets = targets.narrow(0, b0, b1 - b0), clip = clip.narrow(0, b0, b1 - b0), first = b0;
+      dist->heartbeat(trainer.iteration());
+    }
+    const auto s = trainer.step({targets, clip, first});
     const int64_t it = trainer.iteration();
     run_loss += s.loss, ++run_n;
     const bool eval = it % o.eval_every == 0 || it == o.iters;
     const bool save = eval || it % o.save_every == 0;
     TransformerStepStats v{NAN, NAN, NAN, 0};
+    if (!lead) continue;
     if (eval && !val_batches.empty()) v = validate();
     if (it % o.log_every == 0 || eval) {
       const auto row = fmt::format("{},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g}\n", it, s.lr, s.loss,
@@ -338,6 +410,10 @@ TransformerRunResult run_transformer_training(TransformerRunOptions o) {
     }
   }
   TransformerRunResult result{trainer.iteration(), val_batches.empty() ? INFINITY : best, o.output};
+  if (!lead) {
+    dist->barrier("waiting for rank 0 to write the model");
+    return result;
+  }
   // output: the best model by validation loss, else the last one; the tokenizer path is relative to it.
   if (fs::exists(best_path) && !val_batches.empty()) {
     auto best_model = load_transformer(best_path);
@@ -350,6 +426,7 @@ TransformerRunResult run_transformer_training(TransformerRunOptions o) {
     save_transformer(o.output, model, metadata(o.output, NAN));
     say(o, fmt::format("wrote '{}'", o.output));
   }
+  if (dist) dist->barrier("the end of training");
   return result;
 }
 

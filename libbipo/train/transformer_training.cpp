@@ -58,28 +58,62 @@ double TransformerTrainer::current_lr() const {
   return opts_.lr * std::pow(opts_.gamma, static_cast<double>(passed));
 }
 
-torch::Tensor TransformerTrainer::corrupt(const torch::Tensor& targets) {
+torch::Generator TransformerTrainer::draws(uint64_t base, int64_t step, int64_t row, uint64_t stream) const {
+  // SplitMix64 over (base, step, row, stream): independent streams per draw site.
+  uint64_t z = base;
+  for (uint64_t v : {static_cast<uint64_t>(step), static_cast<uint64_t>(row), stream}) {
+    z += 0x9e3779b97f4a7c15ULL * (v + 1);
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+    z ^= z >> 31;
+  }
+  return at::detail::createCPUGenerator(z);
+}
+
+torch::Tensor TransformerTrainer::corrupt(const torch::Tensor& targets, int64_t first_sample) {
   auto input = targets.narrow(2, 0, targets.size(2) - 1);
   if (opts_.pkeep >= 1.0) return input.clone();
-  auto keep = torch::rand(input.sizes(), gen_).lt(opts_.pkeep);  // bernoulli(pkeep), per part
+  auto keep = torch::empty(input.sizes(), torch::kBool);
+  for (int64_t b = 0; b < input.size(0); ++b) {
+    auto g = draws(opts_.seed, iteration_, first_sample + b, 1);
+    keep[b].copy_(torch::rand({input.size(1), input.size(2)}, g).lt(opts_.pkeep));  // bernoulli(pkeep), per part
+  }
   return torch::where(keep, input, torch::full_like(input, kMaskId));
 }
 
-std::pair<torch::Tensor, torch::Tensor> TransformerTrainer::bi_mask(const torch::Tensor& ids) {
+std::pair<torch::Tensor, torch::Tensor> TransformerTrainer::bi_mask(const torch::Tensor& ids, int64_t first_sample) {
+  return bi_mask_seeded(ids, opts_.seed, iteration_, first_sample);
+}
+
+std::pair<torch::Tensor, torch::Tensor> TransformerTrainer::bi_mask_seeded(const torch::Tensor& ids, uint64_t base,
+                                                                           int64_t step, int64_t first_sample) {
   const int64_t B = ids.size(0), t = ids.size(2);
   auto visible = torch::ones(ids.sizes(), torch::kBool);
-  auto u = torch::rand({B, kNumParts}, gen_, torch::kDouble);
-  auto u_acc = u.accessor<double, 2>();
-  for (int64_t b = 0; b < B; ++b)
+  for (int64_t b = 0; b < B; ++b) {
+    auto g = draws(base, step, first_sample + b, 2);
+    auto u = torch::rand({kNumParts}, g, torch::kDouble);
+    auto u_acc = u.accessor<double, 1>();
     for (int p = 0; p < kNumParts; ++p) {
-      const double r = opts_.bi_mask_min + (opts_.bi_mask_max - opts_.bi_mask_min) * u_acc[b][p];
+      const double r = opts_.bi_mask_min + (opts_.bi_mask_max - opts_.bi_mask_min) * u_acc[p];
       const int64_t n = static_cast<int64_t>(r * t);
       if (n == 0) continue;
-      auto idx = torch::randperm(t, gen_, torch::kLong).narrow(0, 0, n);
+      auto idx = torch::randperm(t, g, torch::kLong).narrow(0, 0, n);
       visible[b][p].index_fill_(0, idx, false);
     }
+  }
   auto masked = ids.masked_fill(visible.logical_not(), kMaskId);
   return {masked, visible};
+}
+
+void TransformerTrainer::set_dist(std::shared_ptr<DistGroup> dist, int64_t global_batch) {
+  dist_ = std::move(dist);
+  global_batch_ = global_batch;
+  if (!dist_) return;
+  torch::NoGradGuard ng;
+  std::vector<torch::Tensor> params;
+  for (auto& p : model_->parameters()) params.push_back(p);
+  for (auto& b : model_->buffers()) params.push_back(b);
+  dist_->broadcast(params);
 }
 
 TransformerStepStats TransformerTrainer::step(const TransformerBatch& batch) {
@@ -90,12 +124,12 @@ TransformerStepStats TransformerTrainer::step(const TransformerBatch& batch) {
   for (auto& g : optimizer_->param_groups()) static_cast<torch::optim::AdamWOptions&>(g.options()).lr(current_lr());
   ForwardOptions fo;
   fo.occlusion_prob = opts_.occlusion ? opts_.occlusion_prob : 0.0;
-  fo.generator = gen_;
-  const auto input = corrupt(batch.targets);  // [B, 6, 50], the same for both passes
+  fo.generator = draws(opts_.seed, iteration_, -1, 3);  // one occlusion choice per global batch
+  const auto input = corrupt(batch.targets, batch.first_sample);  // [B, 6, 50], the same for both passes
   const auto ar = model_->forward_ar(input, batch.clip, fo);
   std::vector<torch::Tensor> bi;
   if (opts_.bidirectional) {
-    auto [masked, visible] = bi_mask(input);
+    auto [masked, visible] = bi_mask(input, batch.first_sample);
     bi = model_->forward_bi(masked, batch.clip, visible, fo);
   }
   torch::Tensor loss_ar = torch::zeros({}), loss_bi = torch::zeros({});
@@ -107,12 +141,27 @@ TransformerStepStats TransformerTrainer::step(const TransformerBatch& batch) {
   auto loss = opts_.bidirectional ? (1.0 - opts_.lambda) * loss_ar + opts_.lambda * loss_bi : loss_ar;
   optimizer_->zero_grad();
   loss.backward();
-  optimizer_->step();
-  ++iteration_;
   TransformerStepStats s;
   s.loss = loss.item<double>();
   s.loss_ar = loss_ar.item<double>();
   s.loss_bi = loss_bi.item<double>();
+  if (dist_) {
+    // The global batch mean: each rank's mean weighted by its share of the rows, summed.
+    const double share = static_cast<double>(batch.targets.size(0)) / static_cast<double>(global_batch_);
+    torch::NoGradGuard ng;
+    std::vector<torch::Tensor> grads;
+    for (auto& p : model_->parameters()) {
+      if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);
+      p.mutable_grad().mul_(share);
+      grads.push_back(p.mutable_grad());
+    }
+    auto stats = torch::tensor({s.loss * share, s.loss_ar * share, s.loss_bi * share}, torch::kDouble);
+    grads.push_back(stats);
+    dist_->all_reduce_sum(grads, fmt::format("the gradient all-reduce of step {}", iteration_ + 1));
+    s.loss = stats[0].item<double>(), s.loss_ar = stats[1].item<double>(), s.loss_bi = stats[2].item<double>();
+  }
+  optimizer_->step();
+  ++iteration_;
   s.lr = current_lr();
   return s;
 }
@@ -129,10 +178,7 @@ TransformerStepStats TransformerTrainer::evaluate(const TransformerBatch& batch,
   const auto ar = model_->forward_ar(input, batch.clip, fo);
   std::vector<torch::Tensor> bi;
   if (opts_.bidirectional) {
-    auto saved = gen_.get_state();
-    gen_.set_current_seed(seed);
-    auto [masked, visible] = bi_mask(input);
-    gen_.set_state(saved);
+    auto [masked, visible] = bi_mask_seeded(input, seed, 0, batch.first_sample);
     bi = model_->forward_bi(masked, batch.clip, visible, fo);
   }
   double l_ar = 0, l_bi = 0;

@@ -114,7 +114,45 @@ torch::Tensor VQTrainer::recon_loss(const torch::Tensor& a, const torch::Tensor&
   return torch::smooth_l1_loss(a, b);
 }
 
-StepStats VQTrainer::step(const torch::Tensor& batch) {
+void VQTrainer::set_dist(std::shared_ptr<bipo::DistGroup> dist) {
+  dist_ = std::move(dist);
+  auto& net = tok_.net();
+  for (auto& q : net->vqvae->quant)
+    q->set_gather(dist_ ? std::function<torch::Tensor(const torch::Tensor&)>(
+                              [d = dist_.get()](const torch::Tensor& x) { return d->all_gather_cat(x); })
+                        : nullptr);
+  if (!dist_) return;
+  if (opt_.batch_size % dist_->world_size() != 0)
+    throw Error(fmt::format("VQ training: --batch {} is not a multiple of the {} ranks", opt_.batch_size,
+                            dist_->world_size()));
+  torch::NoGradGuard ng;
+  std::vector<torch::Tensor> state;
+  for (auto& p : net->parameters()) state.push_back(p);
+  for (auto& b : net->buffers()) state.push_back(b);
+  dist_->broadcast(state);
+  // The EMA accumulators (after a resume): every rank continues from rank 0's.
+  for (auto& q : net->vqvae->quant) {
+    auto ema = q->ema_state();
+    std::vector<torch::Tensor> t;
+    for (auto& [k, v] : ema)
+      if (v.numel()) t.push_back(v);
+    if (!t.empty()) {
+      dist_->broadcast(t);
+      q->set_ema_state(ema);
+    }
+  }
+}
+
+StepStats VQTrainer::step(const torch::Tensor& global_batch) {
+  torch::Tensor batch = global_batch;
+  if (dist_) {
+    if (batch.size(0) % dist_->world_size() != 0)
+      throw Error(fmt::format("train step: a batch of {} does not split over {} ranks", batch.size(0),
+                              dist_->world_size()));
+    const int64_t n = batch.size(0) / dist_->world_size();
+    batch = batch.narrow(0, n * dist_->rank(), n);
+    dist_->heartbeat(it_);
+  }
   if (batch.dim() != 3 || batch.size(2) != tok_.normalizer().dim())
     throw Error(fmt::format("train step: expected windows [B, T, {}], got [{}]",
                             tok_.normalizer().dim(), fmt::join(batch.sizes(), ", ")));
@@ -139,11 +177,27 @@ StepStats VQTrainer::step(const torch::Tensor& batch) {
   const auto loss = l_rec + opt_.commit * l_com + opt_.vel * l_vel;
   optim_->zero_grad();
   loss.backward();
-  optim_->step();
   s.loss = loss.item<double>();
   s.recon = l_rec.item<double>();
   s.commit = l_com.item<double>();
   s.vel = l_vel.item<double>();
+  if (dist_) {
+    // Equal slices: the mean of the ranks' gradients is the gradient of the global mean.
+    torch::NoGradGuard ng;
+    const double w = 1.0 / dist_->world_size();
+    std::vector<torch::Tensor> grads;
+    for (auto& p : net->parameters()) {
+      if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);
+      p.mutable_grad().mul_(w);
+      grads.push_back(p.mutable_grad());
+    }
+    auto stats = torch::tensor({s.loss * w, s.recon * w, s.commit * w, s.vel * w}, torch::kDouble);
+    grads.push_back(stats);
+    dist_->all_reduce_sum(grads, fmt::format("the gradient all-reduce of step {}", s.iteration));
+    s.loss = stats[0].item<double>(), s.recon = stats[1].item<double>();
+    s.commit = stats[2].item<double>(), s.vel = stats[3].item<double>();
+  }
+  optim_->step();
   for (size_t p = 0; p < parts.size(); ++p) {
     s.perplexity.push_back(out.perplexity[p].item<double>());
     s.codes_used.push_back(static_cast<int>(std::get<0>(at::_unique(out.indices[p])).numel()));

@@ -99,6 +99,13 @@ TEST_CASE("Generator: names, captions, metadata and the same bytes for the same 
   CHECK(a[1].meta.at("generator").at("sample") == 1);
   CHECK(a[1].meta.at("generator").at("text_encoder") == "toy");
   CHECK(bytes_of(gen.generate(prompts)) == bytes_of(a));
+  // Each motion has its own streams: the batch size and the other prompts do not change it.
+  o.batch = 1;
+  CHECK(bytes_of(Generator(model, text, o).generate(prompts)) == bytes_of(a));
+  o.first_index = 1;
+  const auto tail = Generator(model, text, o).generate({prompts[1]});
+  CHECK(bytes_of(tail) == bytes_of({a[2], a[3]}));
+  o.batch = 3, o.first_index = 0;
   o.seed = 8;
   CHECK(bytes_of(Generator(model, text, o).generate(prompts)) != bytes_of(a));
 
@@ -111,12 +118,8 @@ TEST_CASE("Generator: names, captions, metadata and the same bytes for the same 
     CHECK(f[i].kind == motion::RecordKind::kFeatures);
     CHECK(f[i].payload.shape == motion::Shape{4 * a[i].payload.shape[1], 263});
     CHECK_FALSE(f[i].meta.contains("n_frames"));
-    // The same tokens decoded on their own: equal up to the batch's float rounding.
-    const auto back = model.tokenizer->detokenize(a[i].ints()), got = f[i].floats();
-    REQUIRE(got.data.size() == back.data.size());
-    float worst = 0;
-    for (size_t k = 0; k < got.data.size(); ++k) worst = std::max(worst, std::abs(got.data[k] - back.data[k]));
-    CHECK(worst < 1e-5f);
+    // The same tokens decoded on their own.
+    CHECK(f[i].floats().data == model.tokenizer->detokenize(a[i].ints()).data);
   }
 }
 
@@ -209,6 +212,11 @@ TEST_CASE("Editor batches in input order and names bad records", "[record_api]")
   CHECK(two[0].name == "a");
   CHECK(two[1].name == "b");
   CHECK(motion::record_edits(two[0]).at(0).parts == std::vector<std::string>{"L_Arm"});
+  // One at a time, the second as the second record of the input: the same bytes.
+  o.batch = 1;
+  CHECK(bytes_of({Editor(model, text, o).edit(feature_record("a", 32, 1), "r0")}) == bytes_of({two[0]}));
+  o.first_index = 1;
+  CHECK(bytes_of({Editor(model, text, o).edit(feature_record("b", 32, 2), "r1")}) == bytes_of({two[1]}));
   auto nocap = feature_record("c", 32, 3);
   nocap.captions.clear();
   CHECK_THROWS_WITH(ed.add(nocap, "'in.bipo': record 2 ('c')"),

@@ -66,4 +66,23 @@ bipo::Tokenizer load_tokenizer(const CommonOptions& o) {
   return bipo::Tokenizer::load(path, bipo::parse_device(o.device));
 }
 
+void add_dist_options(CLI::App& cli, DistOptions& d) {
+  cli.add_option("--dist-url", d.url,
+                 "Rendezvous tcp://HOST:PORT of a multi-process run when MASTER_ADDR/MASTER_PORT are not set "
+                 "(srun); torchrun sets RANK, WORLD_SIZE, MASTER_ADDR and MASTER_PORT (docs/distributed.md)")
+      ->type_name("URL");
+  cli.add_option("--dist-timeout", d.timeout,
+                 "Seconds a rank waits for the others (rendezvous, every collective) before it stops with an error")
+      ->check(CLI::PositiveNumber);
+}
+
+std::shared_ptr<bipo::DistGroup> join_dist(const DistOptions& d) {
+  const auto env = bipo::detect_dist_env(d.url);
+  if (!env.distributed()) return nullptr;
+  info("rank {} of {} ({}), rendezvous {}:{}", env.rank, env.world_size, env.source, env.master_addr,
+       env.master_port);
+  return std::make_shared<bipo::DistGroup>(
+      env, std::chrono::milliseconds(static_cast<int64_t>(d.timeout * 1000)));
+}
+
 }  // namespace app

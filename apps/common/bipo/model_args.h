@@ -9,6 +9,7 @@
 #include <memory>
 #include <string>
 
+#include "bipo/dist.h"
 #include "bipo/editor.h"
 #include "bipo/generate.h"
 #include "bipo/model.h"
@@ -45,5 +46,15 @@ bipo::Model load_model(const CommonOptions& o, const ModelOptions& m);
 std::shared_ptr<bipo::TextEncoder> make_text_encoder(const bipo::Model& model, const ModelOptions& m);
 // The tokenizer of -m (o.model; "" = the shipped one) on --device.
 bipo::Tokenizer load_tokenizer(const CommonOptions& o);
+
+struct DistOptions {
+  std::string url;       // --dist-url tcp://HOST:PORT (with srun)
+  double timeout = 300;  // --dist-timeout seconds
+};
+// --dist-url and --dist-timeout.
+void add_dist_options(CLI::App& cli, DistOptions& d);
+// The job this process belongs to (RANK/WORLD_SIZE/... or SLURM_*; docs/distributed.md): a
+// joined group when there are several ranks, else null (a single process, as without them).
+std::shared_ptr<bipo::DistGroup> join_dist(const DistOptions& d);
 
 }  // namespace app

@@ -51,8 +51,11 @@ struct EditorOptions {
   // Condition rows [N, clip_dim] instead of text: row i for input record i, or one row for all.
   torch::Tensor conditions;
   std::string conditions_name = "conditions";  // names them in errors (the .npy path)
-  SampleOptions sample;  // greedy, temperature, top_k, refine; its seed is set per batch
-  uint64_t seed = 0;     // batch b samples with seed * 1000003 + b
+  SampleOptions sample;  // greedy, temperature, top_k, refine; the seeds are set per record
+  // Input record i samples from its own streams, seeded with record_seed(seed, first_index + i)
+  // (bipo/generator.h): the same whatever the batch size or the shard.
+  uint64_t seed = 0;
+  int64_t first_index = 0;  // the place of the first record added in the whole input
   MotionOutput output = MotionOutput::kFeatures;
   int crossfade = 4;   // 0..200 frames
   int64_t batch = 32;  // records edited together (>= 1)
@@ -91,6 +94,7 @@ class Editor {
     EditRequest request;
     std::string caption;
     torch::Tensor condition;  // [clip_dim] with conditions
+    int64_t index = 0;        // the record's place in the whole input
   };
   std::vector<motion::Record> flush();
 
@@ -100,7 +104,6 @@ class Editor {
   std::vector<int> part_ids_;
   std::vector<Item> pending_;
   int64_t n_added_ = 0;
-  uint64_t n_batches_ = 0;
 };
 
 }  // namespace bipo

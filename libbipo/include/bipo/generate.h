@@ -23,6 +23,10 @@ struct SampleOptions {
   // the even positions < L only.
   int64_t length = 0;
   bool kv_cache = true;  // false: recompute the prefix at every AR step (the official code path)
+  // Per batch row, the seed of that row's own sampling streams (AR phase and refinement), so that
+  // a row's draws do not depend on the other rows of its batch, its place in it or the batch
+  // size. Empty = one stream for the whole batch, seeded from `seed`. Greedy decoding ignores it.
+  std::vector<uint64_t> row_seeds;
 
   // Throws bipo::Error naming the field and value; `config` bounds `length`.
   void validate(const TransformerConfig& config) const;
@@ -71,5 +75,14 @@ ArTrace run_ar_phase(BipoTransformer& model, const torch::Tensor& clip, const Sa
 torch::Tensor fill_masked(BipoTransformer& model, const torch::Tensor& clip, const torch::Tensor& tokens,
                           const torch::Tensor& fill, const SampleOptions& opts, torch::Generator& gen,
                           bool ban_end);
+// The same with one generator per batch row (gens.size() == B), or one for all (size 1).
+torch::Tensor fill_masked(BipoTransformer& model, const torch::Tensor& clip, const torch::Tensor& tokens,
+                          const torch::Tensor& fill, const SampleOptions& opts, std::vector<torch::Generator>& gens,
+                          bool ban_end);
+// The sampling streams of a batch of B rows: one per row from opts.row_seeds (each XOR `salt`),
+// else one from opts.seed XOR salt. Throws bipo::Error when row_seeds has another size than B.
+std::vector<torch::Generator> sampling_streams(const SampleOptions& opts, int64_t B, uint64_t salt = 0);
+// The salt of the refinement streams (the AR phase uses 0).
+constexpr uint64_t kRefineSalt = 0x9e3779b97f4a7c15ULL;
 
 }  // namespace bipo

@@ -2,9 +2,11 @@
 // the Python module) call; bipo/generate.h is the token-level sampler under it.
 //
 // Each prompt gives `samples` motions, named after the prompt ("<name>_<s>" when samples > 1),
-// in prompt order. Prompts with the same forced length are batched together, `batch` at a time;
-// batch b samples with seed * 1000003 + b. Records carry the caption, meta["tokenizer"] and
-// meta["generator"] (model, seed, sample, text encoder, greedy, refine).
+// in prompt order. Prompts with the same forced length are batched together, `batch` at a time.
+// Motion s of prompt i samples from its own streams, seeded with record_seed(seed, first_index +
+// i, s): the same seed gives the same motion whatever the batch size, the other prompts or the
+// shard it runs in. Records carry the caption, meta["tokenizer"] and meta["generator"] (model,
+// seed, sample, text encoder, greedy, refine).
 #pragma once
 
 #include <torch/torch.h>
@@ -22,6 +24,9 @@
 #include "motion/core/record.h"
 
 namespace bipo {
+
+// The sampling seed of record `index` (its place in the whole input), motion `sample` of it.
+uint64_t record_seed(uint64_t seed, int64_t index, int64_t sample = 0);
 
 struct Prompt {
   std::string name;            // the output record's name
@@ -41,6 +46,7 @@ struct GeneratorOptions {
   int64_t samples = 1;  // motions per prompt (>= 1)
   int64_t batch = 32;   // motions generated together (>= 1)
   MotionOutput output = MotionOutput::kFeatures;
+  int64_t first_index = 0;  // the place of prompts[0] in the whole input (a shard's first record)
   torch::Tensor conditions;  // [N, clip_dim] rows for Prompt::condition_row
   std::string conditions_name = "conditions";
   // Warnings (a motion that ended at once); default: none.

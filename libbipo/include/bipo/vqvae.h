@@ -8,6 +8,8 @@
 
 #include <torch/torch.h>
 
+#include <functional>
+
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -118,6 +120,10 @@ class QuantizerImpl : public torch::nn::Module {
   torch::Tensor update_codebook(const torch::Tensor& x, const torch::Tensor& idx,
                                 torch::Generator* rng = nullptr);  // returns perplexity
 
+  // Data-parallel training: `gather` maps this rank's latents [N, C] to every rank's, in rank
+  // order, so that the codebook initialization, the EMA statistics and the dead-code reset see
+  // the global batch and every rank keeps the same codebook. Empty = this process's batch.
+  void set_gather(std::function<torch::Tensor(const torch::Tensor&)> gather) { gather_ = std::move(gather); }
   bool initialized() const { return initialized_; }
   const torch::Tensor& codebook() const { return codebook_; }
   // {"code_sum", "code_count", "initialized"} (empty tensors when not initialized).
@@ -128,6 +134,7 @@ class QuantizerImpl : public torch::nn::Module {
 
  private:
   torch::Tensor tile(const torch::Tensor& x, torch::Generator* rng) const;
+  std::function<torch::Tensor(const torch::Tensor&)> gather_;
   int n_codes_, code_dim_;
   double mu_;
   torch::Tensor codebook_;

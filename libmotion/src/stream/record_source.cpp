@@ -310,4 +310,37 @@ void RecordSink::close() {
 
 int64_t RecordSink::n_written() const { return impl_->n; }
 
+ShardSpec parse_shard(const std::string& text) {
+  const auto slash = text.find('/');
+  ShardSpec s;
+  try {
+    size_t a = 0, b = 0;
+    if (slash == std::string::npos) throw Error("no slash");
+    s.index = std::stoi(text.substr(0, slash), &a);
+    s.count = std::stoi(text.substr(slash + 1), &b);
+    if (a != slash || b != text.size() - slash - 1) throw Error("trailing characters");
+  } catch (const std::exception&) {
+    throw Error(fmt::format("--shard: expected I/N (e.g. 0/4), got '{}'", text));
+  }
+  if (s.count < 1 || s.index < 0 || s.index >= s.count)
+    throw Error(fmt::format("--shard {}: expected 0 <= I < N", text));
+  return s;
+}
+
+std::pair<int64_t, int64_t> shard_range(int64_t total, int index, int count) {
+  const int64_t base = total / count, extra = total % count;
+  const int64_t begin = index * base + std::min<int64_t>(index, extra);
+  return {begin, begin + base + (index < extra ? 1 : 0)};
+}
+
+int64_t count_records(const std::string& path, const std::string& split, RecordKind dataset_kind) {
+  if (is_std_stream(path))
+    throw Error("--shard needs a file or a dataset folder: a stream on stdin cannot be split (save it to a file)");
+  RecordSource src(path, split, dataset_kind);
+  if (src.n_known() >= 0) return src.n_known();
+  int64_t n = 0;
+  while (src.next()) ++n;
+  return n;
+}
+
 }  // namespace motion

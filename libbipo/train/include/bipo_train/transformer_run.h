@@ -11,6 +11,7 @@
 #include <functional>
 #include <string>
 
+#include "bipo/dist.h"
 #include "bipo/transformer.h"
 #include "bipo_train/transformer_training.h"
 
@@ -47,7 +48,15 @@ struct TransformerRunOptions {
   bool resume = false;
   bool iters_given = false;
 
-  // Messages (info lines) and progress reports; default: none.
+  // Data-parallel over the ranks of `dist` (null: one process). `batch` stays the global batch:
+  // rank r trains on its rank_slice() of every global batch, drawn in the order one process
+  // would use, and the gradients are averaged (TransformerTrainer::set_dist). Rank 0 alone
+  // validates and writes the run folder and `output`; the ranks first compare their resolved
+  // recipe, model and data, and refuse to start when one differs.
+  std::shared_ptr<DistGroup> dist;
+
+  // Messages (info lines) and progress reports; default: none. In a distributed run only rank
+  // 0 reports.
   std::function<void(const std::string&)> log;
   std::function<void(const TransformerRunProgress&)> progress;
 

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "bipo/dist.h"
 #include "bipo/transformer.h"
 
 namespace bipo {
@@ -35,10 +36,12 @@ struct TransformerTrainOptions {
 };
 
 // One batch. targets [B, 6, block_size] int64: per part the codes, END, then PAD (the dataset
-// layout: token_len codes + END, padded to 51). clip [B, clip_dim].
+// layout: token_len codes + END, padded to 51). clip [B, clip_dim]. In a distributed step this
+// is one rank's slice of the global batch, whose first row is global row `first_sample`.
 struct TransformerBatch {
   torch::Tensor targets;
   torch::Tensor clip;
+  int64_t first_sample = 0;
 };
 
 struct TransformerStepStats {
@@ -51,9 +54,17 @@ struct TransformerStepStats {
 // logits [B, T, 513], targets [B, T] -> scalar.
 torch::Tensor part_token_loss(const torch::Tensor& logits, const torch::Tensor& targets);
 
+// Random draws do not depend on how a batch is split over ranks: the pkeep corruption and the
+// bidirectional masking of global row i at iteration k come from a generator seeded with
+// (seed, k, i); the Partial Occlusion choice (one per batch) from (seed, k). Only dropout uses
+// torch's default generator.
 class TransformerTrainer {
  public:
   TransformerTrainer(BipoTransformer model, TransformerTrainOptions opts);
+  // Data-parallel: every step's gradients (and reported losses) are summed over the ranks of
+  // `dist`, each weighted by its share of `global_batch` rows, so that the update is the one of a
+  // single process on the whole batch. Rank 0's weights are broadcast now.
+  void set_dist(std::shared_ptr<DistGroup> dist, int64_t global_batch);
   TransformerStepStats step(const TransformerBatch& batch);
   int64_t iteration() const { return iteration_; }
   double current_lr() const;
@@ -70,17 +81,24 @@ class TransformerTrainer {
   void save_state(const std::string& path, const std::string& extra = "") const;
   std::string load_state(const std::string& path);
 
-  // The inputs of both passes for a batch: pkeep corruption (MASK elsewhere) of targets[:, :, :-1].
-  torch::Tensor corrupt(const torch::Tensor& targets);
-  // The bidirectional pass's extra masking: ids [B, 6, t] -> (masked ids, visible [B, 6, t]).
-  std::pair<torch::Tensor, torch::Tensor> bi_mask(const torch::Tensor& ids);
+  // The inputs of both passes for a batch: pkeep corruption (MASK elsewhere) of targets[:, :, :-1],
+  // drawn for global rows first_sample.. at the current iteration.
+  torch::Tensor corrupt(const torch::Tensor& targets, int64_t first_sample = 0);
+  // The bidirectional pass's extra masking: ids [B, 6, t] -> (masked ids, visible [B, 6, t]),
+  // drawn from (base_seed, the current iteration, row).
+  std::pair<torch::Tensor, torch::Tensor> bi_mask(const torch::Tensor& ids, int64_t first_sample = 0);
 
  private:
   BipoTransformer model_;
   TransformerTrainOptions opts_;
   std::unique_ptr<torch::optim::AdamW> optimizer_;
+  std::pair<torch::Tensor, torch::Tensor> bi_mask_seeded(const torch::Tensor& ids, uint64_t base, int64_t step,
+                                                        int64_t first_sample);
+  torch::Generator draws(uint64_t base, int64_t step, int64_t row, uint64_t stream) const;
   torch::Generator gen_;
   int64_t iteration_ = 0;
+  std::shared_ptr<DistGroup> dist_;
+  int64_t global_batch_ = 0;
 };
 
 }  // namespace bipo

@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "bipo/dist.h"
 #include "bipo/tokenizer.h"
 #include "motion/core/array.h"
 
@@ -61,7 +62,14 @@ class VQTrainer {
   bool done() const { return it_ >= total_iterations(); }
   double lr_at(int64_t iteration) const;     // lr used by 1-based iteration `iteration`
 
-  // One iteration on normalized windows [B, T, D] (any device). Returns the batch statistics.
+  // Data-parallel: step() then takes the whole global batch, trains on this rank's equal slice
+  // of it, averages the gradients over the ranks and gathers every rank's latents for the
+  // codebook update (Quantizer::set_gather), so that every rank holds the weights and codebooks
+  // of one process trained on the global batch. Rank 0's weights and EMA state are broadcast now.
+  // Throws bipo::Error when the batch size is not a multiple of the ranks.
+  void set_dist(std::shared_ptr<bipo::DistGroup> dist);
+  // One iteration on normalized windows [B, T, D] (any device). Returns the batch statistics
+  // (of the global batch in a distributed run).
   StepStats step(const torch::Tensor& batch);
 
   // Tokenize + detokenize each clip (unnormalized [T, D], cut to a multiple of 4), in eval mode.
@@ -82,6 +90,7 @@ class VQTrainer {
   std::vector<torch::Tensor> vel_index_;  // per part [V_p] slots of the velocity dims
   torch::Generator gen_;
   int64_t it_ = 0;
+  std::shared_ptr<bipo::DistGroup> dist_;
 };
 
 // A loss-curve plot (training loss and reconstruction, log scale, validation MPJPE on the

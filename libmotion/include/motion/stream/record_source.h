@@ -49,4 +49,20 @@ class RecordSink {
   std::unique_ptr<Impl> impl_;
 };
 
+// Sharding a batch job over processes: shard `index` of `count` takes the contiguous block
+// shard_range(total, index, count) of the input's records, in order, so that the shards'
+// outputs concatenated in shard order are the single-process output.
+struct ShardSpec {
+  int index = 0, count = 1;
+};
+// "I/N" with 0 <= I < N; throws motion::Error quoting the text.
+ShardSpec parse_shard(const std::string& text);
+// [begin, end): consecutive blocks in order, the first total % count one record larger.
+std::pair<int64_t, int64_t> shard_range(int64_t total, int index, int count);
+// How many records `path` holds: known up front for .npy files and dataset folders, else one
+// counting pass over the stream file. Throws motion::Error for stdin ("-"), which cannot be
+// read twice.
+int64_t count_records(const std::string& path, const std::string& split = "all",
+                      RecordKind dataset_kind = RecordKind::kFeatures);
+
 }  // namespace motion

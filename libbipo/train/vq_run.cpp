@@ -1,0 +1,126 @@
+#include "bipo_train/vq_run.h"
+
+#include <fmt/format.h>
+
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include "bipo/convert.h"
+#include "bipo/device.h"
+#include "bipo/error.h"
+#include "motion/data/dataset.h"
+#include "motion/data/loader.h"
+
+namespace fs = std::filesystem;
+
+namespace bipo_train {
+
+VQRunResult run_vq_training(VQRunOptions o) {
+  bipo::DistGroup* dist = o.dist.get();
+  const bool lead = !dist || dist->rank() == 0;
+  if (!lead) o.log = nullptr, o.progress = nullptr;
+  auto say = [&](const std::string& m) {
+    if (o.log) o.log(m);
+  };
+  auto& opt = o.train;
+  opt.validate();
+  const auto dev = bipo::parse_device(o.device);
+  const motion::Dataset ds(o.data);
+  auto norm = motion::Normalizer::load(ds.mean_path(), ds.std_path());
+  const std::string last = o.run_dir + "/last.tok", state = o.run_dir + "/last.state";
+  if (lead) fs::create_directories(o.run_dir);
+  torch::manual_seed(opt.seed);
+  bipo::Tokenizer tok = o.resume ? bipo::Tokenizer::load(last, dev) : bipo::Tokenizer(o.config, norm, dev);
+  if (o.resume) opt = VQTrainOptions::from_json(tok.train_info().at("options"));
+  VQTrainer tr(tok, opt);
+  if (o.resume) tr.load_state(state);
+  if (dist) {
+    nlohmann::json fp = {{"options", opt.to_json()},
+                         {"config", tok.config().to_json()},
+                         {"iteration", tr.iteration()},
+                         {"data", ds.split_ids("train").size()},
+                         {"val", ds.split_ids(o.val_split).size()}};
+    const auto all = dist->all_gather_strings(fp.dump(), "vq config");
+    for (size_t r = 1; r < all.size(); ++r)
+      if (all[r] != all[0]) {
+        dist->barrier("reporting a config mismatch");
+        throw bipo::Error(fmt::format("rank {} was started with other flags or data than rank 0: {} vs {}", r, all[r],
+                                      all[0]));
+      }
+    tr.set_dist(o.dist);  // rank 0's weights and codebooks everywhere
+  }
+
+  motion::LoaderOptions lo;
+  lo.source = o.data, lo.batch_size = opt.batch_size, lo.window = opt.window, lo.normalizer = norm, lo.seed = opt.seed;
+  motion::Loader loader(lo);
+  for (int64_t i = 0; i < tr.iteration(); ++i) loader.next();  // replay the sampled batches
+  std::vector<motion::FloatArray> val;
+  if (lead)
+    for (const auto& id : ds.split_ids(o.val_split))
+      if (static_cast<int>(val.size()) < o.val_clips) val.push_back(ds.features(id));
+
+  const auto parts = tok.config().parts;
+  std::ofstream csv;
+  if (lead) {
+    csv.open(o.run_dir + "/log.csv", o.resume ? std::ios::app : std::ios::trunc);
+    if (!o.resume) {
+      csv << "iteration,lr,loss,recon,commit,vel";
+      for (const auto& p : parts) csv << ",ppl_" << p.name << ",used_" << p.name;
+      csv << ",val_l1,val_mpjpe_mm\n";
+    }
+  }
+  std::vector<std::array<double, 4>> curve;
+  double best = tok.train_info().value("best_mpjpe_mm", 1e30);
+  const auto t0 = std::chrono::steady_clock::now();
+  const int64_t it0 = tr.iteration(), total = tr.total_iterations();
+  auto save = [&](double mpjpe, const ValStats& v) {
+    tok.train_info() = {{"options", opt.to_json()}, {"iteration", tr.iteration()},
+                        {"val", {{"feature_l1", v.feature_l1}, {"mpjpe_mm", v.mpjpe_mm}, {"split", o.val_split}}},
+                        {"data", o.data}, {"best_mpjpe_mm", std::min(best, mpjpe)},
+                        {"world_size", dist ? dist->world_size() : 1}};
+    if (mpjpe < best) {
+      best = mpjpe;
+      tok.save(o.run_dir + "/best.tok");
+    }
+    tok.save(last);
+    tr.save_state(state);
+    write_loss_plot(o.run_dir + "/loss.png", curve);
+  };
+  std::vector<std::string> names;
+  for (const auto& p : parts) names.push_back(p.name);
+  while (!tr.done()) {
+    const auto b = loader.next();
+    const auto s = tr.step(bipo::to_tensor(b.features));
+    if (!lead) continue;
+    double vl1 = NAN, vmm = NAN;
+    const bool eval = tr.iteration() % o.eval_every == 0 || tr.done();
+    ValStats v;
+    if (eval) {
+      v = tr.validate(val);
+      vl1 = v.feature_l1, vmm = v.mpjpe_mm;
+    }
+    if (tr.iteration() % o.log_every == 0 || eval) {
+      csv << fmt::format("{},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g}", s.iteration, s.lr, s.loss, s.recon, s.commit, s.vel);
+      for (size_t p = 0; p < parts.size(); ++p) csv << fmt::format(",{:.2f},{}", s.perplexity[p], s.codes_used[p]);
+      csv << fmt::format(",{:.6g},{:.6g}\n", vl1, vmm);
+      curve.push_back({static_cast<double>(s.iteration), s.loss, s.recon, vmm});
+    }
+    if (o.progress) {
+      const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      o.progress({&s, total, secs * tr.iteration() / std::max<int64_t>(tr.iteration() - it0, 1), names});
+    }
+    if (eval) {
+      say(fmt::format("val: feature L1 {:.4f}, MPJPE {:.1f} mm ({} clips)", v.feature_l1, v.mpjpe_mm, v.n_clips));
+      csv.flush();
+      save(v.mpjpe_mm, v);
+    }
+  }
+  if (dist) dist->barrier("the end of training");
+  say(fmt::format("done: {} (best val MPJPE {:.1f} mm)", last, best));
+  return {tr.iteration(), best, last};
+}
+
+}  // namespace bipo_train
