@@ -103,12 +103,11 @@ std::vector<motion::Record> Generator::generate(const std::vector<Prompt>& promp
       for (size_t j = b0; j < b1; ++j) {
         const auto& job = jobs[j];
         const auto& pr = prompts[job.prompt];
-        int64_t L = r.lengths[j - b0].item<int64_t>();
+        const int64_t L = r.lengths[j - b0].item<int64_t>();
         const std::string name = samples > 1 ? fmt::format("{}_{}", pr.name, job.sample) : pr.name;
-        if (L < 1) {
-          if (opts_.warn) opts_.warn(fmt::format("'{}': the model ended the motion at once; keeping its first token", name));
-          L = 1;
-        }
+        // L = 0 (END first): the official evaluation's single token 1 (cut_tokens).
+        if (L < 1 && opts_.warn)
+          opts_.warn(fmt::format("'{}': the model ended the motion at once; writing one token", name));
         auto rec = record_from_tokens(name, cut_tokens(r.tokens[j - b0], L));
         if (!pr.text.empty()) rec.captions = {pr.text};
         if (!tok_hash.empty()) rec.meta["tokenizer"] = tok_hash;
