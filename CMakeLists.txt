@@ -23,6 +23,31 @@ set(CMAKE_CXX_EXTENSIONS OFF)
 # Position-independent code stays at the compiler default (PIE on Debian) for every target, so
 # that the torch precompiled header of bipo_pch is valid in the apps and tests that reuse it.
 set(CMAKE_POSITION_INDEPENDENT_CODE OFF)
+
+# The Python module (python/, `import bipo_motion`) is on by default when pybind11 and the
+# Python development files are there. The system interpreter is preferred over whatever
+# `python3` comes first on PATH, because Debian's pybind11 and NumPy belong to it.
+if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+  set(Python3_EXECUTABLE /usr/bin/python3)
+endif()
+find_package(Python3 3.7 QUIET COMPONENTS Interpreter Development.Module)
+if(Python3_FOUND)
+  find_package(pybind11 2.6 CONFIG QUIET)
+endif()
+set(BIPO_PYTHON_DEFAULT OFF)
+if(Python3_FOUND AND pybind11_FOUND)
+  set(BIPO_PYTHON_DEFAULT ON)
+endif()
+option(BIPO_BUILD_PYTHON "Build the Python module bipo_motion (pybind11)" ${BIPO_PYTHON_DEFAULT})
+if(BIPO_BUILD_PYTHON)
+  if(NOT (Python3_FOUND AND pybind11_FOUND))
+    message(FATAL_ERROR "BIPO_BUILD_PYTHON needs pybind11 (pybind11-dev) and Python3 Development")
+  endif()
+  # An extension module is a shared object, so everything it links must be PIC. Compiling
+  # every target with -fPIC (instead of a second PIC copy of each library) costs no extra
+  # compile time and keeps one flag set, so the torch PCH still matches in every reuser.
+  add_compile_options(-fPIC)
+endif()
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 add_compile_options(-Wall -Wextra)
@@ -70,6 +95,9 @@ if(BIPO_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
+if(BIPO_BUILD_PYTHON)
+  add_subdirectory(python)
+endif()
 if(BIPO_BUILD_BENCH)
   add_subdirectory(bench)
 endif()
@@ -83,6 +111,7 @@ message(STATUS "  build type      : ${CMAKE_BUILD_TYPE}")
 message(STATUS "  compiler        : ${CMAKE_CXX_COMPILER_ID} ${CMAKE_CXX_COMPILER_VERSION}")
 message(STATUS "  libbipo (torch) : ${BIPO_WITH_TORCH} ${Torch_VERSION}")
 message(STATUS "  apps            : ${BIPO_BUILD_APPS}")
+message(STATUS "  python module   : ${BIPO_BUILD_PYTHON} ${Python3_EXECUTABLE}")
 message(STATUS "  tests           : ${BIPO_BUILD_TESTS}")
 message(STATUS "  bench           : ${BIPO_BUILD_BENCH}")
 message(STATUS "  sanitizers      : ${BIPO_SANITIZE}")

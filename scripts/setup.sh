@@ -8,7 +8,7 @@ packages=(
   libtorch-dev libeigen3-dev libopencv-dev libhdf5-dev
   libcli11-dev libfmt-dev catch2 zlib1g-dev nlohmann-json3-dev libicu-dev
   ffmpeg libopenblas0-pthread unzip
-  python3 python3-numpy
+  python3 python3-numpy python3-dev pybind11-dev
 )
 
 missing=()
