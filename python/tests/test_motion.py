@@ -258,7 +258,7 @@ class Errors(u.TempDirCase):
 
 
 def long_clip():
-    return np.concatenate([load("new_joints", c) for c in u.SAMPLE_IDS] * 400)  # about 200,000 frames
+    return np.concatenate([load("new_joints", c) for c in u.SAMPLE_IDS] * 200)  # about 100,000 frames
 
 
 class Gil(unittest.TestCase):
@@ -272,7 +272,6 @@ class Gil(unittest.TestCase):
         self.assertGreater(n, 10000)  # with the GIL held the loop would barely run
 
     @unittest.skipIf((os.cpu_count() or 1) < 2, "needs 2 cores")
-    @unittest.skipIf(os.getloadavg()[0] > (os.cpu_count() or 1) - 0.5, "the machine is busy: timings mean nothing")
     def test_two_threads_run_in_parallel(self):
         J = long_clip()
         bm.extract_features(J)  # warm up
@@ -292,6 +291,9 @@ class Gil(unittest.TestCase):
             ratios.append(parallel / serial)
             print(f"two extract_features calls on {len(J)} frames: serial {serial:.3f} s, "
                   f"two threads {parallel:.3f} s ({parallel / serial:.2f}x)")
+        busy = os.getloadavg()[0] > (os.cpu_count() or 1) - 0.5
+        if min(ratios) >= 0.8 and busy:
+            self.skipTest(f"the machine is busy (load {os.getloadavg()[0]:.1f}): best ratio {min(ratios):.2f}")
         self.assertLess(min(ratios), 0.8)
 
 
