@@ -6,7 +6,9 @@ namespace bipo_py {
 
 std::string dtype_str(const py::array& a) { return py::str(a.dtype().attr("name")); }
 
-bool is_f32(const py::array& a) { return a.dtype().is(py::dtype::of<float>()) || (a.dtype().kind() == 'f' && a.itemsize() == 4); }
+bool is_f32(const py::array& a) {
+  return a.dtype().is(py::dtype::of<float>()) || (a.dtype().kind() == 'f' && a.itemsize() == 4);
+}
 bool is_f64(const py::array& a) { return a.dtype().kind() == 'f' && a.itemsize() == 8; }
 
 void require_float(const py::array& a, const std::string& what) {

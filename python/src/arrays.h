@@ -35,7 +35,8 @@ motion::Array<T> to_array(const py::array& a, const std::string& what) {
   if (!c) throw motion::Error(what + ": cannot read the array");
   motion::Shape shape(c.shape(), c.shape() + c.ndim());
   motion::Array<T> out(std::move(shape));
-  if (out.numel() > 0) std::memcpy(out.ptr(), c.data(), sizeof(T) * static_cast<size_t>(out.numel()));
+  if (out.numel() > 0)
+    std::memcpy(out.ptr(), c.data(), sizeof(T) * static_cast<size_t>(out.numel()));
   return out;
 }
 

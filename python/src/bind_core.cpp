@@ -21,7 +21,8 @@ using motion::Skeleton;
 
 const Skeleton& skeleton_of_joints(const py::array& j) {
   if (j.ndim() != 3 || j.shape(2) != 3)
-    throw motion::Error("joints: expected [T, J, 3], got " + motion::shape_str(motion::Shape(j.shape(), j.shape() + j.ndim())));
+    throw motion::Error("joints: expected [T, J, 3], got " +
+                        motion::shape_str(motion::Shape(j.shape(), j.shape() + j.ndim())));
   return Skeleton::by_joint_count(static_cast<int>(j.shape(1)));
 }
 
@@ -78,8 +79,9 @@ void require_finite(const FloatArray& a, const std::string& what) {
   const int64_t row = a.ndim() > 1 ? a.numel() / std::max<int64_t>(1, a.dim(0)) : 1;
   for (int64_t i = 0; i < a.numel(); ++i)
     if (!std::isfinite(a.data[i]))
-      throw motion::Error(what + ": expected finite values, got " + std::to_string(a.data[i]) + " at frame " +
-                          std::to_string(i / row) + ", column " + std::to_string(i % row));
+      throw motion::Error(what + ": expected finite values, got " + std::to_string(a.data[i]) +
+                          " at frame " + std::to_string(i / row) + ", column " +
+                          std::to_string(i % row));
 }
 
 motion::Normalizer make_normalizer(const py::handle& mean, const py::handle& std) {
@@ -87,12 +89,13 @@ motion::Normalizer make_normalizer(const py::handle& mean, const py::handle& std
   n.mean = float_features(mean, "mean");
   n.std = float_features(std, "std");
   if (n.mean.ndim() != 1 || n.std.shape != n.mean.shape)
-    throw motion::Error("mean/std: expected two [D] arrays, got " + motion::shape_str(n.mean.shape) + " and " +
-                        motion::shape_str(n.std.shape));
+    throw motion::Error("mean/std: expected two [D] arrays, got " +
+                        motion::shape_str(n.mean.shape) + " and " + motion::shape_str(n.std.shape));
   for (int64_t i = 0; i < n.std.numel(); ++i)
     if (!(n.std.data[i] > 0) || !std::isfinite(n.std.data[i]) || !std::isfinite(n.mean.data[i]))
-      throw motion::Error("mean/std: expected finite values and std > 0, got mean " + std::to_string(n.mean.data[i]) +
-                          ", std " + std::to_string(n.std.data[i]) + " at dim " + std::to_string(i));
+      throw motion::Error("mean/std: expected finite values and std > 0, got mean " +
+                          std::to_string(n.mean.data[i]) + ", std " +
+                          std::to_string(n.std.data[i]) + " at dim " + std::to_string(i));
   return n;
 }
 
@@ -164,8 +167,9 @@ features: [N, 263] (KIT [N, 251]) float32/float64. Returns [N, 22, 3] in the inp
       "recover_root",
       [](const py::handle& features) {
         DoubleArray f = to_array<double>(as_array(features), "features");
-        motion::check_features(to_float(f), Skeleton::by_feature_dim(f.ndim() == 2 ? static_cast<int>(f.dim(1)) : 0),
-                               "features");
+        motion::check_features(
+            to_float(f), Skeleton::by_feature_dim(f.ndim() == 2 ? static_cast<int>(f.dim(1)) : 0),
+            "features");
         DoubleArray rot, pos;
         {
           py::gil_scoped_release nogil;
@@ -217,7 +221,8 @@ Same shape and dtype. motion-mirror's joints path.)");
       R"(The exact left/right mirror of unnormalized features [N, 263] (an involution).
 Same shape and dtype. motion-mirror's features path.)");
   m.def(
-      "mirror_caption", [](const std::string& text) { return motion::mirror_caption(text); }, py::arg("text"),
+      "mirror_caption", [](const std::string& text) { return motion::mirror_caption(text); },
+      py::arg("text"),
       R"(Swaps left/right, clockwise/counterclockwise and the other direction words, keeping case:
 "Turns LEFT, then right." -> "Turns RIGHT, then left.")");
 
@@ -255,7 +260,8 @@ Same shape and dtype. motion-mirror's features path.)");
         }
         const motion::PartLayout* l = &motion::PartLayout::t2m();
         int kit_total = 0;
-        for (const auto& ix : motion::PartLayout::kit().indices) kit_total += static_cast<int>(ix.size());
+        for (const auto& ix : motion::PartLayout::kit().indices)
+          kit_total += static_cast<int>(ix.size());
         if (total == kit_total) l = &motion::PartLayout::kit();
         FloatArray out;
         {
@@ -268,7 +274,8 @@ Same shape and dtype. motion-mirror's features path.)");
       R"(parts2whole: six part arrays [..., T, D_p] -> features [..., T, 263] float32; the joint
 shared by the arms and the backbone is averaged (bit-identical to the official 'Avg').)");
 
-  py::class_<Stats>(m, "Stats", R"(HumanML3D's dataset statistics (cal_mean_variance), as motion-stats:
+  py::class_<Stats>(m, "Stats",
+                    R"(HumanML3D's dataset statistics (cal_mean_variance), as motion-stats:
 mean and population std over every frame of every clip (float64, numerically stable), then the
 std averaged within each of the seven feature groups.
 
@@ -287,7 +294,8 @@ std averaged within each of the seven feature groups.
 root and foot-contact dims by it, the T2M training weighting.)")
       .def(
           "save",
-          [](const Stats& s, const py::handle& mean_path, const py::handle& std_path, std::optional<double> feat_bias) {
+          [](const Stats& s, const py::handle& mean_path, const py::handle& std_path,
+             std::optional<double> feat_bias) {
             s.finish(feat_bias).save(path_str(mean_path), path_str(std_path));
           },
           py::arg("mean_path"), py::arg("std_path"), py::arg("feat_bias") = py::none(),
@@ -322,7 +330,8 @@ root and foot-contact dims by it, the T2M training weighting.)")
         return to_numpy(std::move(out));
       },
       py::arg("features"), py::arg("mean"), py::arg("std"),
-      "features * std + mean in float32, as motion-norm --denormalize. features [N, D], mean and std [D].");
+      "features * std + mean in float32, as motion-norm --denormalize. features [N, D], mean and "
+      "std [D].");
   m.def(
       "load_stats",
       [](const py::handle& mean_path, const py::handle& std_path) {
@@ -332,7 +341,8 @@ root and foot-contact dims by it, the T2M training weighting.)")
         auto n = motion::Normalizer::load(mp, sp);
         return py::make_tuple(to_numpy(std::move(n.mean)), to_numpy(std::move(n.std)));
       },
-      py::arg("mean_path"), py::arg("std_path"), "Reads Mean.npy and Std.npy: (mean [D], std [D]) float32, checked.");
+      py::arg("mean_path"), py::arg("std_path"),
+      "Reads Mean.npy and Std.npy: (mean [D], std [D]) float32, checked.");
 }
 
 }  // namespace bipo_py

@@ -36,7 +36,8 @@ Motion motion_of(const py::handle& obj) {
   } else if (a.ndim() == 3) {
     joints = std::move(a);
   } else {
-    throw motion::Error("motion: expected joints [T, J, 3] or features [T, D], got " + motion::shape_str(a.shape));
+    throw motion::Error("motion: expected joints [T, J, 3] or features [T, D], got " +
+                        motion::shape_str(a.shape));
   }
   mo.skel = &Skeleton::by_joint_count(static_cast<int>(joints.dim(1)));
   motion::check_joints(joints, *mo.skel, "joints");
@@ -67,8 +68,8 @@ void apply_fix_feet(Motion& mo) {
 void bind_interchange(py::module_& m) {
   m.def(
       "import_bvh",
-      [](const py::handle& path, const std::string& preset, const std::string& map_file, const std::string& units,
-         const std::string& axis, double fps) {
+      [](const py::handle& path, const std::string& preset, const std::string& map_file,
+         const std::string& units, const std::string& axis, double fps) {
         const std::string p = path_str(path);
         require_exists(p);
         motion::BvhImportOptions opt;
@@ -84,23 +85,26 @@ void bind_interchange(py::module_& m) {
         }
         return to_numpy(std::move(j));
       },
-      py::arg("path"), py::arg("preset") = "auto", py::arg("map_file") = "", py::arg("units") = "auto",
-      py::arg("axis") = "auto", py::arg("fps") = 20.0,
+      py::arg("path"), py::arg("preset") = "auto", py::arg("map_file") = "",
+      py::arg("units") = "auto", py::arg("axis") = "auto", py::arg("fps") = 20.0,
       R"(Another rig's BVH (CMU, Mixamo, ours, or a map file of 'our_joint = their_joint' lines) ->
 our joints [T, 22, 3] float32, metres, Y up, at `fps`, as motion-import. preset: auto, ours,
 mixamo, cmu; units: auto, m, cm, mm, in; axis: auto, y-up, z-up.)");
   m.def(
       "export_bvh",
-      [](const py::handle& motion_in, const py::handle& path, double fps, const std::string& rest, bool in_place,
-         double out_fps, const std::string& units, const std::string& axis, bool fix_feet) {
+      [](const py::handle& motion_in, const py::handle& path, double fps, const std::string& rest,
+         bool in_place, double out_fps, const std::string& units, const std::string& axis,
+         bool fix_feet) {
         Motion mo = motion_of(motion_in);
         motion::BvhExportOptions opt;
         opt.rest = rest_kind(rest);
         opt.in_place = in_place;
         opt.fps = out_fps;
-        if (units != "m" && units != "cm") throw motion::Error("units: expected 'm' or 'cm', got '" + units + "'");
+        if (units != "m" && units != "cm")
+          throw motion::Error("units: expected 'm' or 'cm', got '" + units + "'");
         opt.units_scale = units == "cm" ? 100.0 : 1.0;
-        if (axis != "y-up" && axis != "z-up") throw motion::Error("axis: expected 'y-up' or 'z-up', got '" + axis + "'");
+        if (axis != "y-up" && axis != "z-up")
+          throw motion::Error("axis: expected 'y-up' or 'z-up', got '" + axis + "'");
         opt.axis = axis == "z-up" ? motion::UpAxis::kZUp : motion::UpAxis::kYUp;
         opt.validate();
         const std::string p = path_str(path);
@@ -108,15 +112,16 @@ mixamo, cmu; units: auto, m, cm, mm, in; axis: auto, y-up, z-up.)");
         if (fix_feet) apply_fix_feet(mo);
         motion::write_bvh(p, motion::make_bvh(*mo.skel, mo.joints, fps, opt));
       },
-      py::arg("motion"), py::arg("path"), py::arg("fps") = 20.0, py::arg("rest") = "tpose", py::arg("in_place") = false,
-      py::arg("out_fps") = 0.0, py::arg("units") = "m", py::arg("axis") = "y-up", py::arg("fix_feet") = false,
+      py::arg("motion"), py::arg("path"), py::arg("fps") = 20.0, py::arg("rest") = "tpose",
+      py::arg("in_place") = false, py::arg("out_fps") = 0.0, py::arg("units") = "m",
+      py::arg("axis") = "y-up", py::arg("fix_feet") = false,
       R"(Writes joints [T, J, 3] or unnormalized features [T, 263] (at `fps`) as a BVH with our hierarchy
 and solved rotations, as motion-export. rest: tpose or first-frame; out_fps 0 = fps; units m or
 cm; axis y-up or z-up; fix_feet pins the feet during contact first.)");
   m.def(
       "export_glb",
-      [](const py::handle& motion_in, const py::handle& path, double fps, const std::string& rest, bool in_place,
-         bool with_mesh, const std::string& name, bool fix_feet) {
+      [](const py::handle& motion_in, const py::handle& path, double fps, const std::string& rest,
+         bool in_place, bool with_mesh, const std::string& name, bool fix_feet) {
         Motion mo = motion_of(motion_in);
         motion::GlbOptions opt;
         opt.rest = rest_kind(rest);
@@ -128,8 +133,9 @@ cm; axis y-up or z-up; fix_feet pins the feet during contact first.)");
         if (fix_feet) apply_fix_feet(mo);
         motion::write_glb(p, motion::make_glb(*mo.skel, mo.joints, fps, opt));
       },
-      py::arg("motion"), py::arg("path"), py::arg("fps") = 20.0, py::arg("rest") = "tpose", py::arg("in_place") = false,
-      py::arg("with_mesh") = true, py::arg("name") = "motion", py::arg("fix_feet") = false,
+      py::arg("motion"), py::arg("path"), py::arg("fps") = 20.0, py::arg("rest") = "tpose",
+      py::arg("in_place") = false, py::arg("with_mesh") = true, py::arg("name") = "motion",
+      py::arg("fix_feet") = false,
       R"(Writes joints [T, J, 3] or unnormalized features [T, 263] (at `fps`) as a skinned glTF binary
 (.glb) with one animation, as motion-export.)");
   m.def(
@@ -149,7 +155,8 @@ cm; axis y-up or z-up; fix_feet pins the feet during contact first.)");
         }
         return to_numpy(std::move(out));
       },
-      py::arg("motion"), py::arg("blend") = 4, py::arg("threshold") = 0.002, py::arg("recompute_contacts") = false,
+      py::arg("motion"), py::arg("blend") = 4, py::arg("threshold") = 0.002,
+      py::arg("recompute_contacts") = false,
       R"(Foot-contact cleanup, as motion-fix-feet: joints [T, J, 3] or features [T, 263] -> joints
 [T, J, 3] float32 with the feet pinned during contact (two-bone IK, blended over `blend` frames).
 Contacts come from the features' contact channels, else (or with recompute_contacts) from the

@@ -1,4 +1,5 @@
-// Records, the record stream and .npy (motion/stream), and HDF5 dataset packs (motion/data/h5pack.h).
+// Records, the record stream and .npy (motion/stream), and HDF5 dataset packs
+// (motion/data/h5pack.h).
 #include <pybind11/stl.h>
 
 #include <filesystem>
@@ -18,7 +19,9 @@ namespace {
 using motion::Record;
 using motion::RecordKind;
 
-py::object json_to_py(const nlohmann::json& j) { return py::module_::import("json").attr("loads")(j.dump()); }
+py::object json_to_py(const nlohmann::json& j) {
+  return py::module_::import("json").attr("loads")(j.dump());
+}
 nlohmann::json py_to_json(const py::handle& obj, const std::string& what) {
   const std::string text = py::str(py::module_::import("json").attr("dumps")(obj));
   try {
@@ -30,8 +33,8 @@ nlohmann::json py_to_json(const py::handle& obj, const std::string& what) {
   }
 }
 
-Record make_record(const py::handle& data, const std::string& name, const py::object& kind, double fps,
-                   const std::vector<std::string>& captions, const py::object& meta) {
+Record make_record(const py::handle& data, const std::string& name, const py::object& kind,
+                   double fps, const std::vector<std::string>& captions, const py::object& meta) {
   const py::array a = as_array(data);
   Record r;
   if (kind.is_none()) {
@@ -48,14 +51,19 @@ Record make_record(const py::handle& data, const std::string& name, const py::ob
   return r;
 }
 
-std::vector<Record> read_all(const py::handle& src, const std::string& split, const std::string& dataset_kind) {
+std::vector<Record> read_all(const py::handle& src, const std::string& split,
+                             const std::string& dataset_kind) {
   std::vector<Record> out;
-  if (py::isinstance<py::bytes>(src) || py::isinstance<py::bytearray>(src) || py::isinstance<py::memoryview>(src)) {
-    const std::string bytes = py::module_::import("builtins").attr("bytes")(src).cast<std::string>();
+  if (py::isinstance<py::bytes>(src) || py::isinstance<py::bytearray>(src) ||
+      py::isinstance<py::memoryview>(src)) {
+    const std::string bytes =
+        py::module_::import("builtins").attr("bytes")(src).cast<std::string>();
     const auto* p = reinterpret_cast<const uint8_t*>(bytes.data());
     py::gil_scoped_release nogil;
-    if (motion::is_record_stream(p, bytes.size())) return motion::decode_record_stream(p, bytes.size(), "<bytes>");
-    out.push_back(motion::record_from_npy(motion::parse_npy(p, bytes.size(), "<bytes>"), "", "<bytes>"));
+    if (motion::is_record_stream(p, bytes.size()))
+      return motion::decode_record_stream(p, bytes.size(), "<bytes>");
+    out.push_back(
+        motion::record_from_npy(motion::parse_npy(p, bytes.size(), "<bytes>"), "", "<bytes>"));
     return out;
   }
   const std::string path = path_str(src);
@@ -73,14 +81,16 @@ std::vector<Record> as_records(const py::handle& obj) {
     out.push_back(obj.cast<Record>());
     return out;
   }
-  for (const auto& item : py::reinterpret_borrow<py::iterable>(obj)) out.push_back(item.cast<Record>());
+  for (const auto& item : py::reinterpret_borrow<py::iterable>(obj))
+    out.push_back(item.cast<Record>());
   return out;
 }
 
 }  // namespace
 
 void bind_records(py::module_& m) {
-  py::class_<Record>(m, "Record", R"(One motion clip as the tools pass it along: kind ("joints" [T, J, 3],
+  py::class_<Record>(m, "Record",
+                     R"(One motion clip as the tools pass it along: kind ("joints" [T, J, 3],
 "features" [T, D], "tokens" int32 [6, L], "parts"), name, fps, captions, meta (a dict) and data
 (a NumPy array, copied in and out).
 
@@ -88,8 +98,9 @@ void bind_records(py::module_& m) {
 
 kind None takes it from the data as a .npy input does: float [T, J, 3] joints, float [T, D]
 features, integer [P, L] tokens.)")
-      .def(py::init(&make_record), py::arg("data"), py::arg("name") = "", py::arg("kind") = py::none(),
-           py::arg("fps") = 20.0, py::arg("captions") = std::vector<std::string>{}, py::arg("meta") = py::none())
+      .def(py::init(&make_record), py::arg("data"), py::arg("name") = "",
+           py::arg("kind") = py::none(), py::arg("fps") = 20.0,
+           py::arg("captions") = std::vector<std::string>{}, py::arg("meta") = py::none())
       .def_readwrite("name", &Record::name)
       .def_readwrite("fps", &Record::fps)
       .def_readwrite("captions", &Record::captions)
@@ -105,12 +116,15 @@ features, integer [P, L] tokens.)")
           [](Record& r, const py::handle& a) { r.payload = numpy_to_npy(as_array(a), "data"); },
           "The payload as a NumPy array (a copy).")
       .def("__repr__", [](const Record& r) {
-        return "<bipo_motion.Record " + std::string(motion::record_kind_name(r.kind)) + " '" + r.name + "' " +
-               motion::dtype_name(r.payload.dtype) + motion::shape_str(r.payload.shape) + ">";
+        return "<bipo_motion.Record " + std::string(motion::record_kind_name(r.kind)) + " '" +
+               r.name + "' " + motion::dtype_name(r.payload.dtype) +
+               motion::shape_str(r.payload.shape) + ">";
       });
 
-  m.def("read_records", &read_all, py::arg("source"), py::arg("split") = "all", py::arg("dataset_kind") = "features",
-        R"(Every record of a source, as the tools read their input: a .npy file, a record-stream file, a
+  m.def(
+      "read_records", &read_all, py::arg("source"), py::arg("split") = "all",
+      py::arg("dataset_kind") = "features",
+      R"(Every record of a source, as the tools read their input: a .npy file, a record-stream file, a
 HumanML3D-layout dataset folder (the clips of `split`, features or with dataset_kind="joints"
 new_joints/, with captions), or bytes holding a stream or a .npy image. Returns a list of Record.
 Raises FileNotFoundError for a missing path and ValueError for a corrupt stream or .npy.)");
@@ -138,7 +152,8 @@ atomically. records: a Record or a list of them.)");
         }
         return py::bytes(reinterpret_cast<const char*>(bytes.data()), bytes.size());
       },
-      py::arg("records"), "A whole record stream (with its end marker) as bytes; read_records(bytes) reads it.");
+      py::arg("records"),
+      "A whole record stream (with its end marker) as bytes; read_records(bytes) reads it.");
 
   m.def(
       "pack_dataset",
@@ -167,7 +182,8 @@ Mean.npy/Std.npy) into one HDF5 file, as motion-pack (motion/data/h5pack.h).)");
         d["fps"] = pack.fps;
         d["names"] = pack.names;
         d["splits"] = pack.splits;
-        d["offsets"] = to_numpy(motion::Array<int64_t>({static_cast<int64_t>(pack.offsets.size())}, pack.offsets));
+        d["offsets"] = to_numpy(
+            motion::Array<int64_t>({static_cast<int64_t>(pack.offsets.size())}, pack.offsets));
         py::list caps;
         for (const auto& cs : pack.captions) {
           py::list l;

@@ -3,8 +3,12 @@
 
 #if BIPO_PYTHON_HAS_MODEL
 #include "bipo/error.h"
-namespace bipo_py { using LibraryError = bipo::Error; }
+namespace bipo_py {
+using LibraryError = bipo::Error;
+}
 #else
 #include "motion/core/error.h"
-namespace bipo_py { using LibraryError = motion::Error; }
+namespace bipo_py {
+using LibraryError = motion::Error;
+}
 #endif

@@ -10,7 +10,8 @@
 namespace bipo_py {
 
 void require_exists(const std::string& path) {
-  if (!std::filesystem::exists(path)) throw MissingFile("'" + path + "': no such file or directory");
+  if (!std::filesystem::exists(path))
+    throw MissingFile("'" + path + "': no such file or directory");
 }
 
 std::string path_str(const py::handle& obj) {
