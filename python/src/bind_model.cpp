@@ -85,20 +85,18 @@ bipo::SampleOptions sample_options(bool refine, bool greedy, double temperature,
 
 class PyModel {
  public:
-  PyModel(const py::object& path, const py::object& tokenizer, const std::string& text_encoder)
-      : text_spec_(text_encoder) {
+  PyModel(const py::object& path, const py::object& tokenizer, const std::string& text_encoder) {
     const std::string p = model_file(path, bipo::default_model_path());
     const std::string t = tokenizer.is_none() ? "" : model_file(tokenizer, "");
     py::gil_scoped_release nogil;
     if (path.is_none()) require_exists(p);
     bipo::keep_freed_memory();  // as the tools do (app::load_model)
     model_ = bipo::load_model(p, t, true);
+    // Made once here, not on first use, so that threads sharing a Model do not race on it.
+    text_ = model_.make_text_encoder(text_encoder, "", "cpu");
   }
 
-  std::shared_ptr<bipo::TextEncoder> encoder() {
-    if (!text_) text_ = model_.make_text_encoder(text_spec_, "", "cpu");
-    return text_;
-  }
+  const std::shared_ptr<bipo::TextEncoder>& encoder() const { return text_; }
 
   py::list generate(const py::object& texts, uint64_t seed, std::optional<int64_t> length,
                     bool refine, int64_t samples, int64_t batch, bool greedy, double temperature,
@@ -196,7 +194,6 @@ class PyModel {
     return l;
   }
   bipo::Model model_;
-  std::string text_spec_;
   std::shared_ptr<bipo::TextEncoder> text_;
 };
 
