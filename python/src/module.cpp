@@ -3,9 +3,12 @@
 
 #include <filesystem>
 
-#include "bipo_error.h"
 #include "common.h"
 #include "motion/core/error.h"
+
+#if BIPO_PYTHON_HAS_MODEL
+#include "bipo/error.h"
+#endif
 
 namespace bipo_py {
 
@@ -36,8 +39,10 @@ PYBIND11_MODULE(bipo_motion, m) {
       PyErr_SetString(PyExc_FileNotFoundError, e.what());
     } catch (const motion::Error& e) {
       PyErr_SetString(PyExc_ValueError, e.what());
-    } catch (const bipo_py::LibraryError& e) {
+#if BIPO_PYTHON_HAS_MODEL
+    } catch (const bipo::Error& e) {
       PyErr_SetString(PyExc_ValueError, e.what());
+#endif
     }
   });
   bipo_py::bind_core(m);
