@@ -61,4 +61,25 @@ void Progress::finish() {
   enabled_ = false;
 }
 
+StatusLine::StatusLine() : tty_(isatty(STDERR_FILENO) && log_level() >= LogLevel::kInfo) {}
+
+StatusLine::~StatusLine() {
+  if (drawn_) fmt::print(stderr, "\n");
+}
+
+void StatusLine::message(const std::string& msg) {
+  if (drawn_) fmt::print(stderr, "\n");
+  drawn_ = false;
+  info("{}", msg);
+}
+
+void StatusLine::draw(const std::string& line, bool log_it) {
+  if (tty_) {
+    fmt::print(stderr, "\r{} ", line);
+    drawn_ = true;
+  } else if (log_it) {
+    info("{}", line);
+  }
+}
+
 }  // namespace app

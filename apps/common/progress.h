@@ -32,4 +32,20 @@ class Progress {
   std::chrono::steady_clock::time_point start_, last_;
 };
 
+// The status line of a long loop (the trainers): on a terminal one line redrawn in place, with
+// messages printed below it; elsewhere both as info lines, so that logs stay readable.
+class StatusLine {
+ public:
+  StatusLine();
+  ~StatusLine();  // ends a drawn line
+  StatusLine(const StatusLine&) = delete;
+  StatusLine& operator=(const StatusLine&) = delete;
+  void message(const std::string& msg);  // an info line
+  // Redraws the line on a terminal; elsewhere logs it when `log_it`.
+  void draw(const std::string& line, bool log_it = true);
+
+ private:
+  bool tty_ = false, drawn_ = false;
+};
+
 }  // namespace app

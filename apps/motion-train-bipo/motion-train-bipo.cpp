@@ -1,8 +1,6 @@
 // motion-train-bipo: trains the BiPO transformer with the official recipe; every choice of the
 // recipe is a flag (BA / PO ablations included). An adapter over bipo::run_transformer_training
 // (bipo_train/transformer_run.h), which documents the run folder.
-#include <unistd.h>
-
 #include "bipo_train/transformer_run.h"
 #include "common/app.h"
 #include "common/args.h"
@@ -77,20 +75,12 @@ int main(int argc, char** argv) {
     t.bidirectional = !no_ba;
     t.occlusion = !no_po;
 
-    // A terminal gets one redrawn progress line; logs get it as info lines.
-    const bool tty = isatty(STDERR_FILENO) && app::log_level() >= app::LogLevel::kInfo;
-    bool drawn = false;
-    r.log = [&](const std::string& msg) {
-      if (drawn) fmt::print(stderr, "\n");
-      drawn = false;
-      app::info("{}", msg);
-    };
+    app::StatusLine status;
+    r.log = [&](const std::string& msg) { status.message(msg); };
     r.progress = [&](const bipo::TransformerRunProgress& p) {
-      const auto line = fmt::format("{}  loss {:.4f} (ar {:.4f} bi {:.4f}) lr {:.2g}",
-                                    app::Progress::format_line("training", p.iteration, p.iters, p.elapsed_s, "it", 20),
-                                    p.loss, p.loss_ar, p.loss_bi, p.lr);
-      if (tty) fmt::print(stderr, "\r{} ", line), drawn = true;
-      else app::info("{}", line);
+      status.draw(fmt::format("{}  loss {:.4f} (ar {:.4f} bi {:.4f}) lr {:.2g}",
+                              app::Progress::format_line("training", p.iteration, p.iters, p.elapsed_s, "it", 20),
+                              p.loss, p.loss_ar, p.loss_bi, p.lr));
     };
     r.dist = app::join_dist(d);
     bipo::run_transformer_training(r);

@@ -1,7 +1,5 @@
 // motion-train-vq: trains the six part VQ-VAEs (the tokenizer) on a dataset folder. An adapter
 // over bipo_train::run_vq_training (bipo_train/vq_run.h), which documents the run folder.
-#include <unistd.h>
-
 #include <fstream>
 
 #include "bipo_train/vq_run.h"
@@ -57,24 +55,17 @@ int main(int argc, char** argv) {
     r.config.down_t = down_t, r.config.depth = depth;
     if (!vq_json.empty()) r.config = bipo::VQConfig::from_json(nlohmann::json::parse(std::ifstream(vq_json)));
 
-    // A terminal gets one redrawn progress line; logs get it every --log-every iterations.
-    const bool tty = isatty(STDERR_FILENO) && app::log_level() >= app::LogLevel::kInfo;
-    bool drawn = false;
-    r.log = [&](const std::string& m) {
-      if (drawn) fmt::print(stderr, "\n");
-      drawn = false;
-      app::info("{}", m);
-    };
+    app::StatusLine status;
+    r.log = [&](const std::string& m) { status.message(m); };
     r.progress = [&](const bipo_train::VQRunProgress& p) {
       const auto& s = *p.step;
       std::string ppl;
       for (size_t k = 0; k < p.part_names.size(); ++k)
         ppl += fmt::format(" {}:{:.0f}/{}", p.part_names[k], s.perplexity[k], s.codes_used[k]);
-      const auto line = fmt::format("{}  loss {:.4f} rec {:.4f} com {:.4f} vel {:.4f} ppl/used{}",
-                                    app::Progress::format_line("training", s.iteration, p.total, p.elapsed_s, "it", 20),
-                                    s.loss, s.recon, s.commit, s.vel, ppl);
-      if (tty) fmt::print(stderr, "\r{} ", line), drawn = true;
-      else if (s.iteration % r.log_every == 0) app::info("{}", line);
+      status.draw(fmt::format("{}  loss {:.4f} rec {:.4f} com {:.4f} vel {:.4f} ppl/used{}",
+                              app::Progress::format_line("training", s.iteration, p.total, p.elapsed_s, "it", 20),
+                              s.loss, s.recon, s.commit, s.vel, ppl),
+                  s.iteration % r.log_every == 0);
     };
     r.dist = app::join_dist(d);
     bipo_train::run_vq_training(r);

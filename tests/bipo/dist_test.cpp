@@ -332,3 +332,24 @@ TEST_CASE("batch jobs: --shard I/N concatenated is the whole output, and --batch
   sh(fmt::format("{} --shard 2/2 -o {}", tokz, dir / "x.bipo"), &out);
   CHECK_THAT(out, Catch::Contains("--shard 2/2: expected 0 <= I < N"));
 }
+
+TEST_CASE("motion-train-bipo under torchrun (when installed) is the same training as 1 rank", "[dist]") {
+  if (!fs::exists(bin("motion-train-bipo"))) bipo_test::skip("motion-train-bipo is not built");
+  if (std::system("command -v torchrun > /dev/null 2>&1") != 0) bipo_test::skip("torchrun is not installed");
+  const bipo_test::ScopedTempDir dir("dist_test_torchrun");
+  write_tokens(dir / "train.bipo", 10, 1);
+  const std::string common = fmt::format(
+      "{} {} --cache-dir {} --embed-dim 8 --layers 1 --heads 2 --dropout 0 --batch 4 --iters 3 --save-every 3 "
+      "--seed 5 --threads 1 --log-level warn --dist-timeout 30",
+      bin("motion-train-bipo"), dir / "train.bipo", dir / "cache");
+  std::string out;
+  REQUIRE(sh(fmt::format("OMP_NUM_THREADS=1 {} -o {}", common, dir / "one.safetensors"), &out) == 0);
+  // Debian's torch 1.13 torchrun needs --redirects/--tee on Python 3.11 (docs/distributed.md).
+  const int rc = sh(fmt::format("torchrun --redirects 2 --tee 2 --nnodes 1 --nproc_per_node 2 --rdzv_backend c10d "
+                                "--rdzv_endpoint 127.0.0.1:{} --no_python {} -o {}",
+                                port_for(10), common, dir / "two.safetensors"),
+                    &out);
+  INFO(out);
+  REQUIRE(rc == 0);
+  CHECK(max_abs_diff(dir / "one.safetensors", dir / "two.safetensors") < 1e-5);
+}
