@@ -70,6 +70,42 @@ void check_joints_t(const motion::Array<T>& j, const Skeleton& s) {
   motion::check_joints(to_float(j), s, "joints");
 }
 
+// op(features, skeleton) in the input's float dtype after the features checks (GIL released).
+template <typename Op>
+py::array on_features(const py::handle& obj, Op op) {
+  const py::array a = as_array(obj);
+  require_float(a, "features");
+  const Skeleton& s = skeleton_of_features(a);
+  return by_dtype(
+      a, "features",
+      [&](const FloatArray& f) {
+        motion::check_features(f, s, "features");
+        return op(f, s);
+      },
+      [&](const DoubleArray& f) {
+        motion::check_features(to_float(f), s, "features");
+        return op(f, s);
+      });
+}
+
+// op(joints, skeleton) likewise, after the joints checks.
+template <typename Op>
+py::array on_joints(const py::handle& obj, Op op) {
+  const py::array a = as_array(obj);
+  require_float(a, "joints");
+  const Skeleton& s = skeleton_of_joints(a);
+  return by_dtype(
+      a, "joints",
+      [&](const FloatArray& j) {
+        check_joints_t(j, s);
+        return op(j, s);
+      },
+      [&](const DoubleArray& j) {
+        check_joints_t(j, s);
+        return op(j, s);
+      });
+}
+
 FloatArray float_features(const py::handle& obj, const std::string& what) {
   return to_array<float>(as_array(obj), what);
 }
@@ -120,6 +156,24 @@ class Stats {
 
 }  // namespace
 
+namespace {
+
+// op(normalizer, features) on float32 features [N, D] with the GIL released, as motion-norm.
+template <typename Op>
+py::array with_normalizer(const py::handle& features, const py::handle& mean, const py::handle& std, Op op) {
+  const auto n = make_normalizer(mean, std);
+  FloatArray f = float_features(features, "features");
+  FloatArray out;
+  {
+    py::gil_scoped_release nogil;
+    motion::check_features(f, Skeleton::by_feature_dim(n.dim()), "features");
+    out = op(n, f);
+  }
+  return to_numpy(std::move(out));
+}
+
+}  // namespace
+
 void bind_core(py::module_& m) {
   m.def(
       "extract_features",
@@ -145,19 +199,7 @@ Raises ValueError on a wrong shape or dtype, NaN/inf or a degenerate pose.)");
   m.def(
       "recover_joints",
       [](const py::handle& features) {
-        const py::array a = as_array(features);
-        require_float(a, "features");
-        const Skeleton& s = skeleton_of_features(a);
-        return by_dtype(
-            a, "features",
-            [&](const FloatArray& f) {
-              motion::check_features(f, s, "features");
-              return motion::recover_joints(f, s);
-            },
-            [&](const DoubleArray& f) {
-              motion::check_features(to_float(f), s, "features");
-              return motion::recover_joints(f, s);
-            });
+        return on_features(features, [](const auto& f, const Skeleton& s) { return motion::recover_joints(f, s); });
       },
       py::arg("features"),
       R"(Joint positions of unnormalized features (recover_from_ric).
@@ -183,19 +225,7 @@ features: [N, 263] (KIT [N, 251]) float32/float64. Returns [N, 22, 3] in the inp
   m.def(
       "mirror_joints",
       [](const py::handle& joints) {
-        const py::array a = as_array(joints);
-        require_float(a, "joints");
-        const Skeleton& s = skeleton_of_joints(a);
-        return by_dtype(
-            a, "joints",
-            [&](const FloatArray& j) {
-              check_joints_t(j, s);
-              return motion::mirror_joints(j, s);
-            },
-            [&](const DoubleArray& j) {
-              check_joints_t(j, s);
-              return motion::mirror_joints(j, s);
-            });
+        return on_joints(joints, [](const auto& j, const Skeleton& s) { return motion::mirror_joints(j, s); });
       },
       py::arg("joints"),
       R"(Left/right mirror of joints [T, J, 3]: x negated, left and right joints swapped.
@@ -203,19 +233,7 @@ Same shape and dtype. motion-mirror's joints path.)");
   m.def(
       "mirror_features",
       [](const py::handle& features) {
-        const py::array a = as_array(features);
-        require_float(a, "features");
-        const Skeleton& s = skeleton_of_features(a);
-        return by_dtype(
-            a, "features",
-            [&](const FloatArray& f) {
-              motion::check_features(f, s, "features");
-              return motion::mirror_features(f, s);
-            },
-            [&](const DoubleArray& f) {
-              motion::check_features(to_float(f), s, "features");
-              return motion::mirror_features(f, s);
-            });
+        return on_features(features, [](const auto& f, const Skeleton& s) { return motion::mirror_features(f, s); });
       },
       py::arg("features"),
       R"(The exact left/right mirror of unnormalized features [N, 263] (an involution).
@@ -304,30 +322,15 @@ root and foot-contact dims by it, the T2M training weighting.)")
   m.def(
       "normalize",
       [](const py::handle& features, const py::handle& mean, const py::handle& std) {
-        const auto n = make_normalizer(mean, std);
-        FloatArray f = float_features(features, "features");
-        FloatArray out;
-        {
-          py::gil_scoped_release nogil;
-          motion::check_features(f, Skeleton::by_feature_dim(n.dim()), "features");
-          out = n.normalize(f);
-        }
-        return to_numpy(std::move(out));
+        return with_normalizer(features, mean, std, [](const auto& n, const FloatArray& f) { return n.normalize(f); });
       },
       py::arg("features"), py::arg("mean"), py::arg("std"),
       "(features - mean) / std in float32, as motion-norm. features [N, D], mean and std [D].");
   m.def(
       "denormalize",
       [](const py::handle& features, const py::handle& mean, const py::handle& std) {
-        const auto n = make_normalizer(mean, std);
-        FloatArray f = float_features(features, "features");
-        FloatArray out;
-        {
-          py::gil_scoped_release nogil;
-          motion::check_features(f, Skeleton::by_feature_dim(n.dim()), "features");
-          out = n.denormalize(f);
-        }
-        return to_numpy(std::move(out));
+        return with_normalizer(features, mean, std,
+                               [](const auto& n, const FloatArray& f) { return n.denormalize(f); });
       },
       py::arg("features"), py::arg("mean"), py::arg("std"),
       "features * std + mean in float32, as motion-norm --denormalize. features [N, D], mean and "
