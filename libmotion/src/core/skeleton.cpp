@@ -240,22 +240,35 @@ const Skeleton& Skeleton::by_joint_count(int n) {
                           kit().n_joints));
 }
 
-DoubleArray forward_kinematics(const Skeleton& skel, const DoubleArray& local_rot,
-                               const DoubleArray& root_pos) {
+namespace {
+
+// The shared checks of the two forward kinematics: rotations [T, J, width] and root positions
+// [T, 3]; returns the skeleton's bone offsets.
+std::vector<V3> fk_offsets(const Skeleton& skel, const DoubleArray& rot, int width, const DoubleArray& root_pos,
+                           const char* fn, const char* what) {
   const int J = skel.n_joints;
-  if (local_rot.ndim() != 3 || local_rot.dim(1) != J || local_rot.dim(2) != 4)
-    throw Error(fmt::format("forward_kinematics: expected local rotations [T, {}, 4], got {}", J,
-                            shape_str(local_rot.shape)));
-  const int64_t T = local_rot.dim(0);
+  if (rot.ndim() != 3 || rot.dim(1) != J || rot.dim(2) != width)
+    throw Error(fmt::format("{}: expected {} [T, {}, {}], got {}", fn, what, J, width, shape_str(rot.shape)));
+  const int64_t T = rot.dim(0);
   if (root_pos.ndim() != 2 || root_pos.dim(0) != T || root_pos.dim(1) != 3)
-    throw Error(fmt::format("forward_kinematics: expected root positions [{}, 3], got {}", T,
-                            shape_str(root_pos.shape)));
-  DoubleArray out({T, J, 3});
+    throw Error(fmt::format("{}: expected root positions [{}, 3], got {}", fn, T, shape_str(root_pos.shape)));
   std::vector<V3> offs(J);
   for (int j = 0; j < J; ++j) {
     const Eigen::Vector3d o = skel.offset(j);
     offs[j] = {o.x(), o.y(), o.z()};
   }
+  return offs;
+}
+
+}  // namespace
+
+DoubleArray forward_kinematics(const Skeleton& skel, const DoubleArray& local_rot,
+                               const DoubleArray& root_pos) {
+  const int J = skel.n_joints;
+  const std::vector<V3> offs =
+      fk_offsets(skel, local_rot, 4, root_pos, "forward_kinematics", "local rotations");
+  const int64_t T = local_rot.dim(0);
+  DoubleArray out({T, J, 3});
   for (int64_t t = 0; t < T; ++t) {
     const double* q = local_rot.ptr() + t * J * 4;
     double* o = out.ptr() + t * J * 3;
@@ -275,19 +288,10 @@ DoubleArray forward_kinematics(const Skeleton& skel, const DoubleArray& local_ro
 DoubleArray forward_kinematics_cont6d(const Skeleton& skel, const DoubleArray& cont6d,
                                       const DoubleArray& root_pos) {
   const int J = skel.n_joints;
-  if (cont6d.ndim() != 3 || cont6d.dim(1) != J || cont6d.dim(2) != 6)
-    throw Error(fmt::format("forward_kinematics_cont6d: expected 6D rotations [T, {}, 6], got {}",
-                            J, shape_str(cont6d.shape)));
+  const std::vector<V3> offs =
+      fk_offsets(skel, cont6d, 6, root_pos, "forward_kinematics_cont6d", "6D rotations");
   const int64_t T = cont6d.dim(0);
-  if (root_pos.ndim() != 2 || root_pos.dim(0) != T || root_pos.dim(1) != 3)
-    throw Error(fmt::format("forward_kinematics_cont6d: expected root positions [{}, 3], got {}", T,
-                            shape_str(root_pos.shape)));
   DoubleArray out({T, J, 3});
-  std::vector<V3> offs(J);
-  for (int j = 0; j < J; ++j) {
-    const Eigen::Vector3d o = skel.offset(j);
-    offs[j] = {o.x(), o.y(), o.z()};
-  }
   for (int64_t t = 0; t < T; ++t) {
     const double* c = cont6d.ptr() + t * J * 6;
     double* o = out.ptr() + t * J * 3;
