@@ -10,6 +10,7 @@
 #include "bipo/evaluator.h"
 #include "bipo_train/evaluator_training.h"
 #include "common/app.h"
+#include "common/bipo/model_args.h"
 #include "motion/io/npy.h"
 
 namespace {
@@ -41,6 +42,13 @@ int train_main(int argc, char** argv) {
   cli.add_option("--margin", opt.margin, "Contrastive margin")->capture_default_str();
   cli.add_option("--seed", opt.seed, "Seed")->capture_default_str();
   cli.add_option("--log-every", opt.log_every, "Iterations between progress lines")->capture_default_str();
+  cli.add_option("--dropout", opt.dropout, "Movement encoder dropout (T2M: 0.2)")->capture_default_str();
+  app::DistOptions d;
+  app::add_dist_options(cli, d);
+  cli.footer("Data-parallel under torchrun, srun or scripts/dist_local.sh (docs/distributed.md): "
+             "--decomp-batch and --batch-size stay the global batches, each rank computes a slice "
+             "of the rows and the matching stage all-gathers the embeddings. Only dropout draws "
+             "differ from one process (--dropout 0 makes N ranks train exactly as one).");
   try {
     cli.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -51,13 +59,20 @@ int train_main(int argc, char** argv) {
     opt.sizes.dim_movement_enc_hidden = opt.sizes.dim_movement_latent = 128;
     opt.sizes.dim_motion_hidden = 256;
   }
-  opt.progress = [](const std::string& line) { fmt::print(stderr, "{}\n", line); };
+  const auto dist = app::join_dist(d);
+  const bool lead = !dist || dist->rank() == 0;  // rank 0 reports and writes
+  if (lead) opt.progress = [](const std::string& line) { fmt::print(stderr, "{}\n", line); };
   opt.validate();
   if (mean_path.empty()) mean_path = (std::filesystem::path(opt.data) / "Mean.npy").string();
   if (std_path.empty()) std_path = (std::filesystem::path(opt.data) / "Std.npy").string();
   const auto norm = motion::Normalizer::load(mean_path, std_path);
-  auto res = bipo_train::train_evaluator(opt, norm);
+  auto res = bipo_train::train_evaluator(opt, norm, dist.get());
+  if (!lead) {
+    dist->barrier("waiting for rank 0 to write the evaluator");
+    return 0;
+  }
   bipo::save_evaluator(output, res.evaluator, res.word_vectors, res.vocab);
+  if (dist) dist->barrier("waiting for rank 0 to write the evaluator");
   fmt::print(stderr, "motion-train-eval: wrote '{}' (auto-encoder L1 {:.5f}, matching loss {:.4f})\n",
              output, res.last_rec_loss, res.last_match_loss);
   return 0;

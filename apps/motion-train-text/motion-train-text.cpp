@@ -8,6 +8,7 @@
 
 #include "bipo_train/text_train.h"
 #include "common/app.h"
+#include "common/bipo/model_args.h"
 
 int main(int argc, char** argv) {
   return app::run("motion-train-text", [&]() -> int {
@@ -44,15 +45,27 @@ int main(int argc, char** argv) {
     cli.add_option("--seed", o.seed, "Random seed (same seed, data and threads: same weights)");
     cli.add_option("--threads", threads, "CPU threads")->check(CLI::Range(1, 256));
     cli.add_flag("-q,--quiet", quiet, "No progress on stderr");
+    app::DistOptions d;
+    app::add_dist_options(cli, d);
+    cli.footer("Data-parallel under torchrun, srun or scripts/dist_local.sh (docs/distributed.md): "
+               "--batch-size stays the global batch, each rank encodes a slice of it and the "
+               "embeddings are all-gathered, so N ranks train as one process.");
     CLI11_PARSE(cli, argc, argv);
     torch::set_num_threads(threads);
+    const auto dist = app::join_dist(d);
+    const bool lead = !dist || dist->rank() == 0;  // rank 0 reports and writes
+    quiet = quiet || !lead;
     const auto pairs = bipo::load_text_motion_pairs(data, split);
     if (!quiet)
       fmt::print(stderr, "motion-train-text: {} (motion, caption) pairs from '{}' split {}\n",
                  pairs.size(), data, split);
     auto result = bipo::train_builtin_text(pairs, o, [&](int epoch, double loss) {
       if (!quiet) fmt::print(stderr, "epoch {}/{}: loss {:.4f}\n", epoch + 1, o.epochs, loss);
-    });
+    }, dist.get());
+    if (!lead) {
+      dist->barrier("waiting for rank 0 to write the weights");
+      return 0;
+    }
     std::map<std::string, std::string> meta = {{"trained_on", data},
                                                {"split", split},
                                                {"seed", std::to_string(o.seed)},
@@ -66,6 +79,7 @@ int main(int argc, char** argv) {
       meta["eval_top3"] = fmt::format("{:.4f}", s.top3);
     }
     bipo::save_text_train_result(out, result, meta);
+    if (dist) dist->barrier("waiting for rank 0 to write the weights");
     return 0;
   });
 }

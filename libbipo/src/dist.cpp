@@ -4,6 +4,7 @@
 #define USE_C10D_GLOO 1
 
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 #include <torch/csrc/distributed/c10d/ProcessGroupGloo.hpp>
 #include <torch/csrc/distributed/c10d/TCPStore.hpp>
 
@@ -233,6 +234,61 @@ void DistGroup::heartbeat(int64_t step) {
     impl_->store->set(fmt::format("step/{}", env_.rank), to_bytes(std::to_string(step)));
   } catch (const std::exception& e) {
     fail("heartbeat", e);
+  }
+}
+
+torch::Tensor all_gather_rows(DistGroup& group, const torch::Tensor& local, int64_t n) {
+  const int world = group.world_size(), me = group.rank();
+  const auto [b0, b1] = rank_slice(n, me, world);
+  if (local.dim() < 1 || local.size(0) != b1 - b0)
+    throw Error(fmt::format("all_gather_rows: rank {} holds {} rows, its slice of {} is {}", me,
+                            local.dim() ? local.size(0) : 0, n, b1 - b0));
+  // Gloo gathers equal shapes: each rank pads its slice to the largest one.
+  const int64_t cap = (n + world - 1) / world;
+  auto shape = local.sizes().vec();
+  shape[0] = cap;
+  auto padded = torch::zeros(shape, local.options().requires_grad(false));
+  if (b1 > b0) padded.narrow(0, 0, b1 - b0).copy_(local.detach());
+  const auto all = group.all_gather_cat(padded);
+  std::vector<torch::Tensor> parts;
+  for (int r = 0; r < world; ++r) {
+    const auto [c0, c1] = rank_slice(n, r, world);
+    if (c1 == c0) continue;
+    parts.push_back(r == me ? local : all.narrow(0, r * cap, c1 - c0));
+  }
+  return torch::cat(parts, 0);
+}
+
+void all_reduce_gradients(DistGroup& group, const std::vector<torch::Tensor>& params, double share,
+                          std::vector<double>& stats, const std::string& what) {
+  torch::NoGradGuard ng;
+  std::vector<torch::Tensor> bufs;
+  for (auto p : params) {
+    if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);
+    if (share != 1.0) p.mutable_grad().mul_(share);
+    bufs.push_back(p.mutable_grad());
+  }
+  auto s = torch::tensor(stats, torch::kDouble) * share;
+  bufs.push_back(s);
+  group.all_reduce_sum(bufs, what);
+  for (size_t i = 0; i < stats.size(); ++i) stats[i] = s[static_cast<int64_t>(i)].item<double>();
+}
+
+void check_same_config(DistGroup& group, const std::string& fingerprint_json, const std::string& key) {
+  const auto all = group.all_gather_strings(fingerprint_json, key);
+  const auto ref = nlohmann::json::parse(all[0]);
+  for (size_t r = 1; r < all.size(); ++r) {
+    if (all[r] == all[0]) continue;
+    const auto other = nlohmann::json::parse(all[r]);
+    std::string field = "?";
+    for (auto it = ref.begin(); it != ref.end(); ++it)
+      if (!other.contains(it.key()) || other.at(it.key()) != it.value()) {
+        field = fmt::format("'{}': {} on rank 0, {} on rank {}", it.key(), it.value().dump(),
+                            other.contains(it.key()) ? other.at(it.key()).dump() : "nothing", r);
+        break;
+      }
+    group.barrier("reporting a config mismatch");  // every rank reads the strings before rank 0 exits
+    throw Error(fmt::format("rank {} was started with other flags or data than rank 0: {}", r, field));
   }
 }
 

@@ -1,11 +1,13 @@
 #include "bipo_train/evaluator_training.h"
 
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 
 #include <map>
 #include <set>
 
 #include "bipo/error.h"
+#include "bipo/tokenizer.h"
 #include "motion/text/word_vectorizer.h"
 
 namespace bipo_train {
@@ -67,6 +69,8 @@ void EvaluatorTrainOptions::validate() const {
   positive(lr, "lr");
   positive(margin, "margin");
   positive(clip_norm, "clip_norm");
+  if (!(dropout >= 0 && dropout < 1))
+    throw Error(fmt::format("evaluator training: dropout must be in [0, 1), got {}", dropout));
   positive(static_cast<double>(log_every), "log_every");
 }
 
@@ -105,9 +109,10 @@ torch::Tensor sample_windows(const std::vector<bipo::EvalClip>& clips, const mot
 }  // namespace
 
 EvaluatorTrainResult train_evaluator(const EvaluatorTrainOptions& opt,
-                                     const motion::Normalizer& norm) {
+                                     const motion::Normalizer& norm, bipo::DistGroup* dist) {
   opt.validate();
   torch::manual_seed(opt.seed);
+  const int rank = dist ? dist->rank() : 0, world = dist ? dist->world_size() : 1;
   std::mt19937_64 rng(opt.seed);
   bipo::EvalSetOptions set = opt.set;
   set.split = opt.split;
@@ -147,6 +152,33 @@ EvaluatorTrainResult train_evaluator(const EvaluatorTrainOptions& opt,
   // Stage 1: the movement auto-encoder.
   MovementConvDecoder dec(cfg.dim_movement_latent, cfg.dim_movement_enc_hidden, cfg.dim_pose);
   init_t2m_weights(*dec);
+  for (auto& sub : ev->modules(/*include_self=*/false))
+    if (auto* d = sub->as<nn::Dropout>()) d->options.p(opt.dropout);
+  if (dist) {
+    // The ranks agree on the recipe and the data before the first step.
+    uint64_t h = bipo::fnv1a64("", 0);
+    for (const auto& c : clips) {
+      h = bipo::fnv1a64(c.features.data.data(), c.features.data.size() * sizeof(float), h);
+      for (const auto& cap : c.captions) h = bipo::fnv1a64(cap.text.data(), cap.text.size(), h);
+    }
+    const nlohmann::json fp = {
+        {"split", opt.split}, {"glove", !opt.glove_dir.empty()}, {"glove_prefix", opt.glove_prefix},
+        {"sizes", {cfg.dim_word, cfg.dim_pos_ohot, cfg.dim_text_hidden, cfg.dim_coemb_hidden,
+                   cfg.dim_movement_enc_hidden, cfg.dim_movement_latent, cfg.dim_motion_hidden}},
+        {"batch_size", set.batch_size}, {"decomp_iters", opt.decomp_iters}, {"decomp_batch", opt.decomp_batch},
+        {"window", opt.window}, {"decomp_lr", opt.decomp_lr}, {"lambda_sparsity", opt.lambda_sparsity},
+        {"lambda_smooth", opt.lambda_smooth}, {"match_iters", opt.match_iters}, {"lr", opt.lr},
+        {"margin", opt.margin}, {"clip_norm", opt.clip_norm}, {"dropout", opt.dropout}, {"seed", opt.seed},
+        {"clips", clips.size()}, {"data", fmt::format("{:016x}", h)}};
+    bipo::check_same_config(*dist, fp.dump(), "evaluator training config");
+    torch::NoGradGuard ng;
+    std::vector<torch::Tensor> all = ev->parameters();
+    for (auto& p : dec->parameters()) all.push_back(p);
+    if (res.word_vectors.defined()) all.push_back(res.word_vectors);
+    dist->broadcast(all);  // every replica starts from rank 0's weights
+    // Dropout alone draws from a per-rank stream; rank 0 keeps the one-process stream.
+    if (rank) torch::manual_seed(opt.seed + 1000003ULL * static_cast<uint64_t>(rank));
+  }
   {
     std::vector<torch::Tensor> params = ev->movement_encoder->parameters();
     for (auto& p : dec->parameters()) params.push_back(p);
@@ -154,15 +186,26 @@ EvaluatorTrainResult train_evaluator(const EvaluatorTrainOptions& opt,
     ev->movement_encoder->train();
     double acc = 0.0;
     for (int64_t it = 0; it < opt.decomp_iters; ++it) {
-      const auto x = sample_windows(clips, norm, opt.decomp_batch, opt.window, rng);
-      const auto z = ev->movement_encoder->forward(x.narrow(2, 0, cfg.dim_pose - 4));
-      const auto rec = dec->forward(z);
-      const auto loss_rec = torch::l1_loss(rec, x);
-      const auto loss = loss_rec + opt.lambda_sparsity * z.abs().mean() +
-                        opt.lambda_smooth * torch::l1_loss(z.narrow(1, 1, z.size(1) - 1),
-                                                           z.narrow(1, 0, z.size(1) - 1));
+      // Every rank draws the whole global batch from the one stream and trains on its rows.
+      const auto [r0, r1] = bipo::rank_slice(opt.decomp_batch, rank, world);
+      const auto x = sample_windows(clips, norm, opt.decomp_batch, opt.window, rng).narrow(0, r0, r1 - r0);
       adam.zero_grad();
-      loss.backward();
+      torch::Tensor loss_rec = torch::zeros({});
+      if (r1 > r0) {
+        const auto z = ev->movement_encoder->forward(x.narrow(2, 0, cfg.dim_pose - 4));
+        const auto rec = dec->forward(z);
+        loss_rec = torch::l1_loss(rec, x);
+        const auto loss = loss_rec + opt.lambda_sparsity * z.abs().mean() +
+                          opt.lambda_smooth * torch::l1_loss(z.narrow(1, 1, z.size(1) - 1),
+                                                             z.narrow(1, 0, z.size(1) - 1));
+        loss.backward();
+      }
+      if (dist) {
+        std::vector<double> stats = {loss_rec.item<double>()};
+        bipo::all_reduce_gradients(*dist, params, static_cast<double>(r1 - r0) / static_cast<double>(opt.decomp_batch),
+                                   stats, fmt::format("the auto-encoder's gradient all-reduce of iteration {}", it + 1));
+        loss_rec = torch::tensor(stats[0], torch::kDouble);
+      }
       adam.step();
       acc += loss_rec.item<double>();
       if ((it + 1) % opt.log_every == 0 || it + 1 == opt.decomp_iters) {
@@ -194,25 +237,36 @@ EvaluatorTrainResult train_evaluator(const EvaluatorTrainOptions& opt,
     }
     const auto& b = epoch[next++];
     const int64_t bs = b.motions.size(0);
-    torch::Tensor word_embs = b.word_embs;
+    const auto [r0, r1] = bipo::rank_slice(bs, rank, world);
+    const int64_t nl = r1 - r0;  // this rank's rows of the batch
+    torch::Tensor word_embs = b.word_embs.narrow(0, r0, nl);
     if (res.word_vectors.defined()) {
-      auto idx = torch::empty({bs, static_cast<int64_t>(b.tokens[0].size())}, torch::kInt64);
+      auto idx = torch::empty({nl, static_cast<int64_t>(b.tokens[0].size())}, torch::kInt64);
       auto* ip = idx.data_ptr<int64_t>();
-      for (int64_t i = 0; i < bs; ++i)
+      for (int64_t i = r0; i < r1; ++i)
         for (size_t s = 0; s < b.tokens[i].size(); ++s) {
           auto f = vocab_index.find(motion::token_word(b.tokens[i][s]));
           *ip++ = f == vocab_index.end() ? vocab_index.at("unk") : f->second;
         }
-      word_embs = res.word_vectors.index_select(0, idx.view(-1)).view({bs, idx.size(1), cfg.dim_word});
+      word_embs = res.word_vectors.index_select(0, idx.view(-1)).view({nl, idx.size(1), cfg.dim_word});
     }
-    torch::Tensor movements;
-    {
-      torch::NoGradGuard no_grad;
-      movements = ev->movement_encoder->forward(b.motions.narrow(2, 0, cfg.dim_pose - 4));
+    torch::Tensor motion_emb, text_emb;
+    if (nl > 0) {
+      torch::Tensor movements;
+      {
+        torch::NoGradGuard no_grad;
+        movements = ev->movement_encoder->forward(b.motions.narrow(0, r0, nl).narrow(2, 0, cfg.dim_pose - 4));
+      }
+      motion_emb = ev->motion_encoder->forward(movements,
+                                               torch::div(b.m_lens.narrow(0, r0, nl), cfg.unit_length, "floor"));
+      text_emb = ev->text_encoder->forward(word_embs, b.pos_ohot.narrow(0, r0, nl), b.sent_lens.narrow(0, r0, nl));
+    } else {
+      motion_emb = text_emb = torch::zeros({0, cfg.dim_coemb_hidden});
     }
-    const auto motion_emb = ev->motion_encoder->forward(
-        movements, torch::div(b.m_lens, cfg.unit_length, "floor"));
-    const auto text_emb = ev->text_encoder->forward(word_embs, b.pos_ohot, b.sent_lens);
+    if (dist) {  // the whole batch's embeddings, this rank's rows still differentiable
+      motion_emb = bipo::all_gather_rows(*dist, motion_emb, bs);
+      text_emb = bipo::all_gather_rows(*dist, text_emb, bs);
+    }
     const auto loss_pos = contrastive_loss(text_emb, motion_emb, torch::zeros({bs}), opt.margin);
     // Mismatched pairs by a cyclic shift. T2M draws the shift from [0, B-2], so a shift of 0
     // (negatives equal to the positives) can occur; we draw it from [1, B-1].
@@ -222,7 +276,14 @@ EvaluatorTrainResult train_evaluator(const EvaluatorTrainOptions& opt,
     const auto loss = loss_pos + loss_neg;
     opt_text.zero_grad();
     opt_motion.zero_grad();
-    loss.backward();
+    if (loss.requires_grad()) loss.backward();
+    if (dist) {  // every rank holds the whole batch's loss: sum the ranks' parts of its gradient
+      std::vector<torch::Tensor> all = text_params;
+      for (auto& p : ev->motion_encoder->parameters()) all.push_back(p);
+      std::vector<double> none;
+      bipo::all_reduce_gradients(*dist, all, 1.0, none,
+                                 fmt::format("the matching gradient all-reduce of iteration {}", it + 1));
+    }
     nn::utils::clip_grad_norm_(text_params, opt.clip_norm);
     nn::utils::clip_grad_norm_(ev->motion_encoder->parameters(), opt.clip_norm);
     opt_text.step();

@@ -1,5 +1,8 @@
 #include "bipo_train/text_train.h"
 
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -9,6 +12,7 @@
 #include <unordered_map>
 
 #include "bipo/error.h"
+#include "bipo/tokenizer.h"
 #include "motion/io/npy.h"
 
 namespace bipo {
@@ -40,10 +44,10 @@ double parse_time(const std::string& s, const std::string& what) {
   }
 }
 
-// [B] motions [T_i, D] -> padded [B, T, D] and lengths [B]; crops to max_frames (random start
-// when rng is set, else the first frames).
-std::pair<torch::Tensor, torch::Tensor> motion_batch(
-    const std::vector<const torch::Tensor*>& motions, int64_t max_frames, std::mt19937_64* rng) {
+// [B] motions [T_i, D] -> padded [B, T, D] and lengths [B]; crops to max_frames, from starts[b]
+// when given (else the first frames).
+std::pair<torch::Tensor, torch::Tensor> motion_batch(const std::vector<const torch::Tensor*>& motions,
+                                                     int64_t max_frames, const std::vector<int64_t>* starts) {
   int64_t t = 1;
   for (const auto* m : motions) t = std::max(t, std::min(max_frames, m->size(0)));
   const int64_t d = motions.front()->size(1);
@@ -52,13 +56,23 @@ std::pair<torch::Tensor, torch::Tensor> motion_batch(
   for (size_t b = 0; b < motions.size(); ++b) {
     const auto& m = *motions[b];
     const int64_t n = std::min(max_frames, m.size(0));
-    int64_t start = 0;
-    if (rng && m.size(0) > n)
-      start = static_cast<int64_t>((*rng)() % static_cast<uint64_t>(m.size(0) - n + 1));
+    const int64_t start = starts ? (*starts)[b] : 0;
     x[static_cast<int64_t>(b)].slice(0, 0, n).copy_(m.slice(0, start, start + n));
     lengths[static_cast<int64_t>(b)] = n;
   }
   return {x, lengths};
+}
+
+// A generator for one (seed, epoch, row) triple (row -1: the epoch's shuffle); splitmix64 mixing,
+// so neighbouring triples give unrelated streams.
+std::mt19937_64 draws(uint64_t seed, int epoch, int64_t row) {
+  auto mix = [](uint64_t z) {
+    z += 0x9E3779B97F4A7C15ULL;
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+    return z ^ (z >> 31);
+  };
+  return std::mt19937_64(mix(mix(mix(seed) ^ static_cast<uint64_t>(epoch)) ^ static_cast<uint64_t>(row + 1)));
 }
 
 }  // namespace
@@ -167,7 +181,7 @@ torch::Tensor MotionEncoderImpl::forward(const torch::Tensor& x, const torch::Te
 
 TextTrainResult train_builtin_text(const std::vector<TextMotionPair>& pairs,
                                    const TextTrainOptions& o,
-                                   const std::function<void(int, double)>& on_epoch) {
+                                   const std::function<void(int, double)>& on_epoch, DistGroup* dist) {
   o.validate();
   if (pairs.size() < 2)
     throw Error("text training needs at least 2 (motion, caption) pairs, got " +
@@ -177,7 +191,6 @@ TextTrainResult train_builtin_text(const std::vector<TextMotionPair>& pairs,
     if (p.motion.dim() != 2 || p.motion.size(1) != d || p.motion.size(0) < 1)
       throw Error("text training: motion of '" + p.id + "' must be [T, " + std::to_string(d) + "]");
   torch::manual_seed(o.seed);
-  std::mt19937_64 rng(o.seed);
   std::vector<std::string> captions;
   for (const auto& p : pairs) captions.push_back(p.caption);
   TextTrainResult r;
@@ -191,6 +204,24 @@ TextTrainResult train_builtin_text(const std::vector<TextMotionPair>& pairs,
   r.motion = MotionEncoder(d, o.motion_hidden, o.out_dim);
   std::vector<torch::Tensor> params = r.text->parameters();
   for (auto& p : r.motion->parameters()) params.push_back(p);
+  if (dist) {
+    // The ranks agree on the recipe and the data before the first step.
+    uint64_t h = fnv1a64("", 0);
+    for (const auto& p : pairs) {
+      h = fnv1a64(p.caption.data(), p.caption.size(), h);
+      h = fnv1a64(p.motion.data_ptr(), p.motion.nbytes(), h);
+    }
+    const nlohmann::json fp = {{"epochs", o.epochs}, {"batch_size", o.batch_size}, {"lr", o.lr},
+                               {"temperature", o.temperature}, {"min_count", o.min_count},
+                               {"word_dropout", o.word_dropout}, {"max_frames", o.max_frames},
+                               {"embed_dim", o.embed_dim}, {"hidden", o.hidden},
+                               {"motion_hidden", o.motion_hidden}, {"out_dim", o.out_dim},
+                               {"seed", o.seed}, {"pairs", pairs.size()},
+                               {"data", fmt::format("{:016x}", h)}};
+    check_same_config(*dist, fp.dump(), "text training config");
+    torch::NoGradGuard ng;
+    dist->broadcast(params);  // every replica starts from rank 0's weights
+  }
   torch::optim::Adam opt(params, torch::optim::AdamOptions(o.lr));
   std::vector<std::vector<std::string>> words;
   for (const auto& c : captions) words.push_back(builtin_words(c));
@@ -201,36 +232,57 @@ TextTrainResult train_builtin_text(const std::vector<TextMotionPair>& pairs,
     cid.push_back(caption_id.emplace(c, static_cast<int64_t>(caption_id.size())).first->second);
   const size_t bs = std::min<size_t>(static_cast<size_t>(o.batch_size), pairs.size());
   std::vector<size_t> order(pairs.size());
-  std::iota(order.begin(), order.end(), 0);
   std::uniform_real_distribution<double> unif(0.0, 1.0);
+  const int rank = dist ? dist->rank() : 0, world = dist ? dist->world_size() : 1;
   r.text->train();
   r.motion->train();
   for (int epoch = 0; epoch < o.epochs; ++epoch) {
-    std::shuffle(order.begin(), order.end(), rng);
+    std::iota(order.begin(), order.end(), 0);
+    auto shuffle_rng = draws(o.seed, epoch, -1);
+    std::shuffle(order.begin(), order.end(), shuffle_rng);
     double total = 0;
     int n_batches = 0;
     for (size_t b0 = 0; b0 + 2 <= order.size(); b0 += bs) {
       const size_t b1 = std::min(order.size(), b0 + bs);
+      // The whole global batch is built on every rank (the same padding everywhere); each rank
+      // encodes its slice of the rows.
       std::vector<std::vector<std::string>> bw;
       std::vector<const torch::Tensor*> bm;
-      std::vector<int64_t> bc;
+      std::vector<int64_t> bc, starts;
+      std::vector<std::mt19937_64> row_rng;
       for (size_t i = b0; i < b1; ++i) {
         bw.push_back(words[order[i]]);
         bm.push_back(&pairs[order[i]].motion);
         bc.push_back(cid[order[i]]);
+        row_rng.push_back(draws(o.seed, epoch, static_cast<int64_t>(i)));
+        const int64_t len = pairs[order[i]].motion.size(0), n = std::min(o.max_frames, len);
+        starts.push_back(len > n ? static_cast<int64_t>(row_rng.back()() % static_cast<uint64_t>(len - n + 1)) : 0);
       }
       auto [ids, lens] = builtin_batch(r.vocab, bw, tc.max_words, nullptr);
       if (o.word_dropout > 0) {
         auto* pi = ids.data_ptr<int64_t>();
-        for (int64_t k = 0; k < ids.numel(); ++k)
-          if (pi[k] != WordVocab::kPad && unif(rng) < o.word_dropout) pi[k] = WordVocab::kUnk;
+        for (int64_t row = 0; row < ids.size(0); ++row)
+          for (int64_t k = 0; k < ids.size(1); ++k) {
+            int64_t& id = pi[row * ids.size(1) + k];
+            if (id != WordVocab::kPad && unif(row_rng[static_cast<size_t>(row)]) < o.word_dropout) id = WordVocab::kUnk;
+          }
       }
-      auto [x, mlens] = motion_batch(bm, o.max_frames, &rng);
-      const auto t = r.text->forward(ids, lens);      // [B, E]
-      const auto m = r.motion->forward(x, mlens);     // [B, E]
+      auto [x, mlens] = motion_batch(bm, o.max_frames, &starts);
+      const auto n = static_cast<int64_t>(bc.size());
+      const auto [r0, r1] = rank_slice(n, rank, world);
+      torch::Tensor t, m;  // [B, E]
+      if (r1 > r0) {
+        t = r.text->forward(ids.narrow(0, r0, r1 - r0), lens.narrow(0, r0, r1 - r0));
+        m = r.motion->forward(x.narrow(0, r0, r1 - r0), mlens.narrow(0, r0, r1 - r0));
+      } else {
+        t = m = torch::zeros({0, o.out_dim});
+      }
+      if (dist) {
+        t = all_gather_rows(*dist, t, n);
+        m = all_gather_rows(*dist, m, n);
+      }
       auto logits = m.matmul(t.t()) / o.temperature;  // [B, B]
       const auto c = torch::tensor(bc, torch::kLong);
-      const auto n = static_cast<int64_t>(bc.size());
       const auto same =
           c.unsqueeze(0).eq(c.unsqueeze(1)).logical_and(torch::eye(n, torch::kBool).logical_not());
       logits = logits.masked_fill(same, -1e9);
@@ -238,7 +290,14 @@ TextTrainResult train_builtin_text(const std::vector<TextMotionPair>& pairs,
       const auto loss = 0.5 * (torch::nn::functional::cross_entropy(logits, target) +
                                torch::nn::functional::cross_entropy(logits.t(), target));
       opt.zero_grad();
-      loss.backward();
+      if (loss.requires_grad()) loss.backward();
+      if (dist) {
+        // Every rank holds the same loss over the gathered rows; its gradient is the sum of
+        // the ranks' parts.
+        std::vector<double> none;
+        all_reduce_gradients(*dist, params, 1.0, none,
+                             fmt::format("the gradient all-reduce of epoch {} batch {}", epoch + 1, n_batches + 1));
+      }
       torch::nn::utils::clip_grad_norm_(params, 1.0);
       opt.step();
       total += loss.item<double>();

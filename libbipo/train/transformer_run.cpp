@@ -141,27 +141,6 @@ void fill_target(torch::Tensor row, const torch::Tensor& tk) {
   row.select(1, tk.size(1)).fill_(kEndId);
 }
 
-// What every rank must agree on before training: the recipe (without the input's path, which
-// may differ between machines), the model, and a hash of the data. Throws bipo::Error naming
-// the first rank and field that differ from rank 0's.
-void check_same_everywhere(DistGroup& dist, const nlohmann::json& fingerprint) {
-  const auto all = dist.all_gather_strings(fingerprint.dump(), "config");
-  const auto ref = nlohmann::json::parse(all[0]);
-  for (size_t r = 1; r < all.size(); ++r) {
-    if (all[r] == all[0]) continue;
-    const auto other = nlohmann::json::parse(all[r]);
-    std::string field = "?";
-    for (auto it = ref.begin(); it != ref.end(); ++it)
-      if (!other.contains(it.key()) || other.at(it.key()) != it.value()) {
-        field = fmt::format("'{}': {} on rank 0, {} on rank {}", it.key(), it.value().dump(),
-                            other.contains(it.key()) ? other.at(it.key()).dump() : "nothing", r);
-        break;
-      }
-    dist.barrier("reporting a config mismatch");  // every rank reads the strings before rank 0 exits
-    throw Error(fmt::format("rank {} was started with other flags or data than rank 0: {}", r, field));
-  }
-}
-
 uint64_t data_hash(const std::vector<Item>& items, const std::vector<std::string>& texts) {
   uint64_t h = fnv1a64("", 0);
   for (const auto& it : items) {
@@ -288,7 +267,7 @@ TransformerRunResult run_transformer_training(TransformerRunOptions o) {
     fp["tokenizer"] = tok_hash;
     fp["text_encoder_hash"] = enc->hash();
     fp["iteration"] = trainer.iteration();
-    check_same_everywhere(*dist, fp);
+    check_same_config(*dist, fp.dump());
   }
 
   // The fixed validation batches: first caption, the whole clip, END then PAD.

@@ -147,18 +147,11 @@ TransformerStepStats TransformerTrainer::step(const TransformerBatch& batch) {
   s.loss_bi = loss_bi.item<double>();
   if (dist_) {
     // The global batch mean: each rank's mean weighted by its share of the rows, summed.
-    const double share = static_cast<double>(batch.targets.size(0)) / static_cast<double>(global_batch_);
-    torch::NoGradGuard ng;
-    std::vector<torch::Tensor> grads;
-    for (auto& p : model_->parameters()) {
-      if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);
-      p.mutable_grad().mul_(share);
-      grads.push_back(p.mutable_grad());
-    }
-    auto stats = torch::tensor({s.loss * share, s.loss_ar * share, s.loss_bi * share}, torch::kDouble);
-    grads.push_back(stats);
-    dist_->all_reduce_sum(grads, fmt::format("the gradient all-reduce of step {}", iteration_ + 1));
-    s.loss = stats[0].item<double>(), s.loss_ar = stats[1].item<double>(), s.loss_bi = stats[2].item<double>();
+    std::vector<double> stats = {s.loss, s.loss_ar, s.loss_bi};
+    all_reduce_gradients(*dist_, model_->parameters(),
+                         static_cast<double>(batch.targets.size(0)) / static_cast<double>(global_batch_), stats,
+                         fmt::format("the gradient all-reduce of step {}", iteration_ + 1));
+    s.loss = stats[0], s.loss_ar = stats[1], s.loss_bi = stats[2];
   }
   optimizer_->step();
   ++iteration_;

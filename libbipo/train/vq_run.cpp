@@ -38,18 +38,12 @@ VQRunResult run_vq_training(VQRunOptions o) {
   VQTrainer tr(tok, opt);
   if (o.resume) tr.load_state(state);
   if (dist) {
-    nlohmann::json fp = {{"options", opt.to_json()},
-                         {"config", tok.config().to_json()},
-                         {"iteration", tr.iteration()},
-                         {"data", ds.split_ids("train").size()},
-                         {"val", ds.split_ids(o.val_split).size()}};
-    const auto all = dist->all_gather_strings(fp.dump(), "vq config");
-    for (size_t r = 1; r < all.size(); ++r)
-      if (all[r] != all[0]) {
-        dist->barrier("reporting a config mismatch");
-        throw bipo::Error(fmt::format("rank {} was started with other flags or data than rank 0: {} vs {}", r, all[r],
-                                      all[0]));
-      }
+    nlohmann::json fp = opt.to_json();
+    fp["config"] = tok.config().to_json();
+    fp["iteration"] = tr.iteration();
+    fp["data"] = ds.split_ids("train").size();
+    fp["val"] = ds.split_ids(o.val_split).size();
+    bipo::check_same_config(*dist, fp.dump(), "vq config");
     tr.set_dist(o.dist);  // rank 0's weights and codebooks everywhere
   }
 

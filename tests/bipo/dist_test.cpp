@@ -250,6 +250,60 @@ TEST_CASE("motion-train-vq on 2 ranks gives the weights and codebooks of 1 rank"
   CHECK_THAT(out, Catch::Contains("--batch 5 is not a multiple of the 2 ranks"));
 }
 
+TEST_CASE("motion-train-text on 2 and 3 ranks is the same training as on 1 rank", "[dist]") {
+  if (!fs::exists(bin("motion-train-text")) || !fs::exists(bin("motion-synth")))
+    bipo_test::skip("motion-train-text or motion-synth is not built");
+  const bipo_test::ScopedTempDir dir("dist_test_text");
+  std::string out;
+  REQUIRE(sh(fmt::format("{} --small -q -o {}", bin("motion-synth"), dir / "data"), &out) == 0);
+  // Batches of 8 split 4+4 and 3+3+2, and the epoch's last, short batch splits too; the InfoNCE
+  // negatives cross the ranks through the gathered embeddings. Word dropout and crops stay on.
+  const std::string common = fmt::format(
+      "{} --data {} --epochs 1 --batch-size 8 --hidden 16 --embed 16 --motion-hidden 16 --max-frames 40 "
+      "--seed 3 --threads 1 --eval-split \"\" --dist-timeout 30",
+      bin("motion-train-text"), dir / "data");
+  const std::string launch = bipo_test::source_dir() + "/scripts/dist_local.sh";
+  REQUIRE(sh(fmt::format("OMP_NUM_THREADS=1 {} -o {}", common, dir / "one.safetensors"), &out) == 0);
+  INFO(out);
+  REQUIRE(sh(fmt::format("{} 2 --port {} -- {} -o {}", launch, port_for(20), common, dir / "two.safetensors"), &out) == 0);
+  CHECK(max_abs_diff(dir / "one.safetensors", dir / "two.safetensors") < 1e-5);
+  REQUIRE(sh(fmt::format("{} 3 --port {} -- {} -o {}", launch, port_for(21), common, dir / "three.safetensors"), &out) ==
+          0);
+  // Uneven 3+3+2 slices change the float summation order more; Adam's per-element scaling shows
+  // it in one weight of the 15 steps at about 1.1e-5.
+  CHECK(max_abs_diff(dir / "one.safetensors", dir / "three.safetensors") < 5e-5);
+  // Other data on one rank is refused on every rank.
+  const std::string mismatch = fmt::format(
+      "RANK=0 WORLD_SIZE=2 MASTER_ADDR=127.0.0.1 MASTER_PORT={p} {c} -o {o} & "
+      "RANK=1 WORLD_SIZE=2 MASTER_ADDR=127.0.0.1 MASTER_PORT={p} {c} -o {o} --temperature 0.5; r1=$?; wait $!; r0=$?; "
+      "echo \"exit $r0 $r1\"",
+      fmt::arg("p", port_for(22)), fmt::arg("c", common), fmt::arg("o", dir / "bad.safetensors"));
+  sh(mismatch, &out);
+  CHECK_THAT(out, Catch::Contains("rank 1 was started with other flags or data than rank 0: 'temperature'"));
+  CHECK_THAT(out, Catch::Contains("exit 1 1"));
+  CHECK_FALSE(fs::exists(dir / "bad.safetensors"));
+}
+
+TEST_CASE("motion-train-eval on 2 ranks (dropout 0) is the same training as on 1 rank", "[dist]") {
+  if (!fs::exists(bin("motion-train-eval")) || !fs::exists(bin("motion-synth")))
+    bipo_test::skip("motion-train-eval or motion-synth is not built");
+  const bipo_test::ScopedTempDir dir("dist_test_eval");
+  std::string out;
+  REQUIRE(sh(fmt::format("{} --small -q -o {}", bin("motion-synth"), dir / "data"), &out) == 0);
+  // An odd auto-encoder batch (3+2 rows) and a matching batch of 4 whose shifted negatives pair
+  // rows of different ranks.
+  const std::string common = fmt::format(
+      "{} --data {} --size small --word-dim 8 --decomp-iters 3 --decomp-batch 5 --match-iters 3 --batch-size 4 "
+      "--margin 0.5 --log-every 1 --dropout 0 --dist-timeout 30",
+      bin("motion-train-eval"), dir / "data");
+  const std::string launch = bipo_test::source_dir() + "/scripts/dist_local.sh";
+  REQUIRE(sh(fmt::format("OMP_NUM_THREADS=1 {} -o {}", common, dir / "one.safetensors"), &out) == 0);
+  INFO(out);
+  REQUIRE(sh(fmt::format("{} 2 --port {} -- {} -o {}", launch, port_for(23), common, dir / "two.safetensors"), &out) == 0);
+  CHECK(max_abs_diff(dir / "one.safetensors", dir / "two.safetensors") < 1e-5);
+  CHECK_THAT(out, !Catch::Contains("[rank 1] movement"));  // rank 0 alone reports
+}
+
 namespace {
 
 // A tiny transformer (builtin text, 512-dim) and its tokenizer, saved as a model folder.

@@ -74,4 +74,23 @@ class DistGroup {
 // ranks in order, the first n % world ranks one larger.
 std::pair<int64_t, int64_t> rank_slice(int64_t n, int rank, int world);
 
+// The whole [n, ...] global batch, in row order, from every rank's slice: this rank holds rows
+// rank_slice(n, rank, world) as `local` (the same trailing shape on every rank; a slice may be
+// empty). The local rows stay connected to autograd and the others are constants, so when every
+// rank computes the same loss on the gathered rows, the sum of the ranks' gradients is the
+// gradient of that loss (the contrastive trainers' in-batch negatives).
+torch::Tensor all_gather_rows(DistGroup& group, const torch::Tensor& local, int64_t n);
+
+// Sums every rank's gradients of `params` (an undefined gradient counts as zeros and is
+// allocated), each first multiplied by `share`, and `stats` (likewise weighted), in one bucketed
+// all-reduce. share = local rows / global rows turns per-rank batch means into the global mean;
+// share = 1 fits a loss that every rank computes on the whole gathered batch.
+void all_reduce_gradients(DistGroup& group, const std::vector<torch::Tensor>& params, double share,
+                          std::vector<double>& stats, const std::string& what);
+
+// Stops every rank unless all of them hold the same `fingerprint` (a JSON object of the resolved
+// flags, model and data hash): bipo::Error naming the first differing rank and key, as in
+// "rank 1 was started with other flags or data than rank 0: 'lr': 0.0001 on rank 0, 0.5 on rank 1".
+void check_same_config(DistGroup& group, const std::string& fingerprint_json, const std::string& key = "config");
+
 }  // namespace bipo

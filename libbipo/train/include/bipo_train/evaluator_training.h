@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "bipo/dist.h"
 #include "bipo/evaluation.h"
 #include "bipo/evaluator.h"
 #include "motion/data/normalize.h"
@@ -61,6 +62,7 @@ struct EvaluatorTrainOptions {
   double lr = 1e-4;
   double margin = 10.0;
   double clip_norm = 0.5;
+  double dropout = 0.2;               // the movement encoder's (T2M: 0.2)
   uint64_t seed = 123;
   int64_t log_every = 50;
   std::function<void(const std::string&)> progress;
@@ -76,7 +78,14 @@ struct EvaluatorTrainResult {
 };
 
 // Runs both stages on CPU. `norm` normalizes the features (the dataset's Mean/Std).
+//
+// With `dist` (bipo/dist.h), data-parallel and the same training as one process (up to dropout,
+// which draws from a per-rank stream; dropout 0 makes it exact): every rank draws the same global
+// batches from the one seeded stream and computes its rank_slice of the rows. Stage 1 sums the
+// ranks' gradients weighted by their share of the rows; stage 2 all-gathers the text and motion
+// embeddings, so the shifted negatives cross the ranks, and sums the gradients. Rank 0's initial
+// weights are broadcast.
 EvaluatorTrainResult train_evaluator(const EvaluatorTrainOptions& opt,
-                                     const motion::Normalizer& norm);
+                                     const motion::Normalizer& norm, bipo::DistGroup* dist = nullptr);
 
 }  // namespace bipo_train

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "bipo/builtin_text.h"
+#include "bipo/dist.h"
 
 namespace bipo {
 
@@ -66,9 +67,17 @@ struct TextTrainResult {
 
 // Deterministic for a given seed and thread count. `on_epoch(epoch, mean_loss)` is called after
 // each epoch when set.
+//
+// With `dist` (bipo/dist.h), data-parallel and the same training as one process: every rank
+// walks the same shuffled global batches of batch_size, encodes its rank_slice of each batch's
+// rows, and all-gathers the embeddings, so the InfoNCE loss sees every row's negatives; the
+// gradients are summed over the ranks. The random draws do not depend on the world size: the
+// epoch's shuffle comes from (seed, epoch), and a row's crop and word dropout from (seed, epoch,
+// position in the epoch). Rank 0's initial weights are broadcast.
 TextTrainResult train_builtin_text(const std::vector<TextMotionPair>& pairs,
                                    const TextTrainOptions& options,
-                                   const std::function<void(int, double)>& on_epoch = {});
+                                   const std::function<void(int, double)>& on_epoch = {},
+                                   DistGroup* dist = nullptr);
 
 // Saves the text model (and the motion encoder under "motion_encoder.") as builtin weights.
 void save_text_train_result(const std::string& path, TextTrainResult& result,
