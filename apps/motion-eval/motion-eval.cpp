@@ -9,6 +9,7 @@
 #include <memory>
 
 #include "common/app.h"
+#include "common/bipo/model_args.h"
 #include "bipo/error.h"
 #include "bipo/eval_sources.h"
 #include "bipo/evaluation.h"
@@ -73,13 +74,20 @@ int eval_main(int argc, char** argv) {
                  "and the like)");
   cli.add_flag("--json", json, "JSON instead of a markdown table");
   cli.add_option("-o,--output", output, "Output file ('-' = stdout)")->capture_default_str();
+  app::DistOptions d;
+  app::add_dist_options(cli, d);
+  cli.footer("Under torchrun, srun or scripts/dist_local.sh (docs/distributed.md) the ranks split each "
+             "repeat's batches and all-gather their embeddings; rank 0 prints the table, which equals "
+             "the 1-rank table for the same seed and --threads.");
   try {
     cli.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return cli.exit(e);
   }
   opt.mm = mm == "on";
-  opt.progress = [](const std::string& line) { fmt::print(stderr, "{}\n", line); };
+  const auto dist = app::join_dist(d);
+  const bool lead = !dist || dist->rank() == 0;  // rank 0 reports and writes
+  if (lead) opt.progress = [](const std::string& line) { fmt::print(stderr, "{}\n", line); };
   opt.validate();
   if (threads > 0) torch::set_num_threads(threads);
   if (evaluator_path.empty()) evaluator_path = bipo::default_evaluator_path();
@@ -90,8 +98,9 @@ int eval_main(int argc, char** argv) {
   const auto wv = bipo::evaluation_word_vectors(evaluator_path, glove, glove_prefix, evaluator->config().dim_word);
   const auto norm = motion::Normalizer::load(mean_path, std_path);
   const auto clips = bipo::load_eval_clips(data, opt.set, evaluator->config().dim_pose);
-  fmt::print(stderr, "motion-eval: {} items in split '{}' ({} batches of {})\n", clips.size(),
-             opt.set.split, clips.size() / opt.set.batch_size, opt.set.batch_size);
+  if (lead)
+    fmt::print(stderr, "motion-eval: {} items in split '{}' ({} batches of {})\n", clips.size(),
+               opt.set.split, clips.size() / opt.set.batch_size, opt.set.batch_size);
 
   std::vector<bipo::EvalRow> rows;
   std::unique_ptr<bipo::MotionSource> source;
@@ -103,18 +112,19 @@ int eval_main(int argc, char** argv) {
     source = std::move(method.source);
     extra = method.json_fields;
     if (opt.mm && task != "t2m") {
-      fmt::print(stderr, "motion-eval: MultiModality is for t2m only: off for task '{}'\n", task);
+      if (lead) fmt::print(stderr, "motion-eval: MultiModality is for t2m only: off for task '{}'\n", task);
       opt.mm = false;
     }
   }
-  rows.push_back(bipo::evaluate_real(evaluator, clips, norm, wv, opt));
+  if (lead) rows.push_back(bipo::evaluate_real(evaluator, clips, norm, wv, opt));
   if (source) {
     const auto t1 = std::chrono::steady_clock::now();
-    rows.push_back(bipo::evaluate_source(evaluator, *source, clips, norm, wv, opt));
+    rows.push_back(bipo::evaluate_source(evaluator, *source, clips, norm, wv, opt, dist.get()));
     const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
-    fmt::print(stderr, "motion-eval: {}: {:.1f} s ({:.2f} s per repeat)\n", source->name(), sec,
+    if (lead) fmt::print(stderr, "motion-eval: {}: {:.1f} s ({:.2f} s per repeat)\n", source->name(), sec,
                sec / static_cast<double>(opt.repeats));
   }
+  if (!lead) return 0;
   const std::string text =
       json ? bipo::format_table_json(rows, fmt::format(R"({{"split": "{}", "seed": {}, "task": "{}"{}}})",
                                                        opt.set.split, opt.seed, task, extra))

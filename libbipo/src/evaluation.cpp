@@ -348,24 +348,28 @@ EvalRow evaluate_real(Evaluator& evaluator, const std::vector<EvalClip>& clips,
 
 EvalRow evaluate_source(Evaluator& evaluator, MotionSource& source,
                         const std::vector<EvalClip>& clips, const motion::Normalizer& norm,
-                        const motion::WordVectors& wv, const EvalOptions& opt) {
+                        const motion::WordVectors& wv, const EvalOptions& opt, DistGroup* dist) {
   opt.validate();
   evaluator->eval();
   std::mt19937_64 rng(opt.seed);
   EvalRow row;
   row.method = source.name();
   const int64_t t_max = opt.set.max_motion_length;
+  const int world = dist ? dist->world_size() : 1, me = dist ? dist->rank() : 0;
+  uint64_t calls = 0;  // the source's calls in the repeats before this one, in one process
   for (int64_t r = 0; r < opt.repeats; ++r) {
     const bool with_mm = opt.mm && r < opt.mm_repeats;
     const int64_t n_gen = with_mm ? opt.mm_generations : 1;
     const auto batches = sample_eval_epoch(clips, norm, wv, opt.set, rng);
-    std::vector<torch::Tensor> gt_em, pred_em, mm_em;
-    motion::MatchStats match;
-    for (size_t bi = 0; bi < batches.size(); ++bi) {
-      const auto& b = batches[bi];
+    const int64_t nb = static_cast<int64_t>(batches.size());
+    // Per batch [bs, 3 + mm generations, E]: the text, GT and generated embeddings, then the
+    // MultiModality generations; this rank fills the batches it owns.
+    std::vector<torch::Tensor> emb(static_cast<size_t>(nb));
+    for (int64_t bi = me; bi < nb; bi += world) {
+      const auto& b = batches[static_cast<size_t>(bi)];
       const int64_t bs = b.motions.size(0), d = b.motions.size(2);
-      std::vector<torch::Tensor> gens;
-      torch::Tensor et;
+      source.seek(calls + static_cast<uint64_t>(bi * n_gen));
+      std::vector<torch::Tensor> parts;
       for (int64_t i = 0; i < n_gen; ++i) {
         auto [motions, lens] = source.generate(b, i);
         if (motions.dim() != 3 || motions.size(0) != bs || motions.size(2) != d ||
@@ -378,16 +382,35 @@ EvalRow evaluate_source(Evaluator& evaluator, MotionSource& source,
         auto pred_len = lens.to(torch::kInt64).clamp_max(t_max);
         const auto em_pred = evaluator->motion_embedding(padded, pred_len);
         if (i == 0) {
-          et = evaluator->text_embedding(b.word_embs, b.pos_ohot, b.sent_lens);
-          gt_em.push_back(evaluator->motion_embedding(b.motions, b.m_lens));
-          pred_em.push_back(em_pred);
-          match += motion::match_batch(to_array(et), to_array(em_pred));
+          parts.push_back(evaluator->text_embedding(b.word_embs, b.pos_ohot, b.sent_lens).unsqueeze(1));
+          parts.push_back(evaluator->motion_embedding(b.motions, b.m_lens).unsqueeze(1));
+          parts.push_back(em_pred.unsqueeze(1));
         }
-        if (with_mm) gens.push_back(em_pred.unsqueeze(1));
+        if (with_mm) parts.push_back(em_pred.unsqueeze(1));
       }
-      if (with_mm) mm_em.push_back(torch::cat(gens, 1));
+      emb[static_cast<size_t>(bi)] = torch::cat(parts, 1);
       report(opt, fmt::format("{}: repeat {}/{}: batch {}/{}", row.method, r + 1, opt.repeats,
                               bi + 1, batches.size()));
+    }
+    calls += static_cast<uint64_t>(nb * n_gen);
+    if (dist && nb > 0) {
+      // Equal shapes for Gloo: every rank sends ceil(nb / N) batch slots, its batches in order.
+      const int64_t slots = (nb + world - 1) / world;
+      const int64_t bs = batches[0].motions.size(0), k = 3 + (with_mm ? n_gen : 0);
+      const int64_t e = evaluator->config().dim_coemb_hidden;
+      auto mine = torch::zeros({slots, bs, k, e});
+      for (int64_t bi = me, j = 0; bi < nb; bi += world, ++j) mine[j].copy_(emb[static_cast<size_t>(bi)]);
+      const auto all = dist->all_gather_cat(mine);  // [N * slots, bs, k, e]
+      for (int64_t bi = 0; bi < nb; ++bi) emb[static_cast<size_t>(bi)] = all[(bi % world) * slots + bi / world];
+    }
+    std::vector<torch::Tensor> gt_em, pred_em, mm_em;
+    motion::MatchStats match;
+    for (const auto& e : emb) {
+      const auto et = e.select(1, 0), em_pred = e.select(1, 2);
+      gt_em.push_back(e.select(1, 1));
+      pred_em.push_back(em_pred);
+      match += motion::match_batch(to_array(et.contiguous()), to_array(em_pred.contiguous()));
+      if (with_mm) mm_em.push_back(e.narrow(1, 3, n_gen));
     }
     RepeatMetrics rm;
     const auto pred_all = cat_rows(pred_em);
@@ -399,7 +422,7 @@ EvalRow evaluate_source(Evaluator& evaluator, MotionSource& source,
       motion::NumpyLegacyRandom np(static_cast<uint32_t>(rng()));
       const auto first = np.choice_without_replacement(n_gen, opt.mm_times);
       const auto second = np.choice_without_replacement(n_gen, opt.mm_times);
-      rm.multimodality = motion::multimodality(to_array(torch::cat(mm_em, 0)), first, second);
+      rm.multimodality = motion::multimodality(to_array(torch::cat(mm_em, 0).contiguous()), first, second);
     }
     row.repeats.push_back(rm);
     report(opt, repeat_line(row.method, r, opt.repeats, rm));

@@ -11,6 +11,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -304,6 +305,37 @@ TEST_CASE("motion-train-eval on 2 ranks (dropout 0) is the same training as on 1
   CHECK_THAT(out, !Catch::Contains("[rank 1] movement"));  // rank 0 alone reports
 }
 
+TEST_CASE("motion-eval on 2 and 3 ranks prints the 1-rank table byte for byte", "[dist]") {
+  if (!fs::exists(bin("motion-eval")) || !fs::exists(bin("motion-synth")))
+    bipo_test::skip("motion-eval or motion-synth is not built");
+  const std::string models = bipo_test::source_dir() + "/models";
+  if (!fs::exists(models + "/bipo.safetensors") || !fs::exists(models + "/evaluator.safetensors"))
+    bipo_test::skip("the shipped models are absent");
+  const bipo_test::ScopedTempDir dir("dist_test_eval_table");
+  std::string out;
+  REQUIRE(sh(fmt::format("{} --small -q -o {}", bin("motion-synth"), dir / "data"), &out) == 0);
+  // 4 batches a repeat over 3 repeats: the ranks own batches across repeat boundaries, and 3
+  // ranks own 2, 1 and 1 of them.
+  const std::string common = fmt::format(
+      "cd {} && {} --data {} --split test --batch-size 2 --repeats 3 --mm off --diversity-times 4 --seed 7 "
+      "--threads 1 --json --dist-timeout 60",
+      bipo_test::source_dir(), bin("motion-eval"), dir / "data");
+  const std::string launch = bipo_test::source_dir() + "/scripts/dist_local.sh";
+  REQUIRE(sh(fmt::format("OMP_NUM_THREADS=1 {} -o {}", common, dir / "one.json"), &out) == 0);
+  INFO(out);
+  const auto read = [](const std::string& p) {
+    std::ifstream f(p);
+    return std::string((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  };
+  const std::string one = read(dir / "one.json");
+  REQUIRE_THAT(one, Catch::Contains("\"method\": \"BiPO"));
+  for (int n : {2, 3}) {
+    const std::string o = dir / fmt::format("n{}.json", n);
+    REQUIRE(sh(fmt::format("{} {} --port {} -- sh -c \"{} -o {}\"", launch, n, port_for(30 + n), common, o), &out) == 0);
+    CHECK(read(o) == one);
+  }
+}
+
 namespace {
 
 // A tiny transformer (builtin text, 512-dim) and its tokenizer, saved as a model folder.
@@ -385,6 +417,30 @@ TEST_CASE("batch jobs: --shard I/N concatenated is the whole output, and --batch
   CHECK_THAT(out, Catch::Contains("a stream on stdin cannot be split"));
   sh(fmt::format("{} --shard 2/2 -o {}", tokz, dir / "x.bipo"), &out);
   CHECK_THAT(out, Catch::Contains("--shard 2/2: expected 0 <= I < N"));
+
+  // Rendering, one file a record: the shards' files are the single process's files.
+  if (fs::exists(bin("motion-render"))) {
+    fs::create_directories(dir / "r1"), fs::create_directories(dir / "r2");
+    const std::string render = fmt::format("{} {} --size 96x96 --frames 2", bin("motion-render"), dir / "feats.bipo");
+    const int rc = sh(fmt::format("{r} -o {d}/r1/{{index}}_{{name}}.png && {r} -o {d}/r2/{{index}}_{{name}}.png --shard 0/2 && "
+                           "RANK=1 WORLD_SIZE=2 {r} -o {d}/r2/{{index}}_{{name}}.png",
+                           fmt::arg("r", render), fmt::arg("d", dir.path)),
+               &out);
+    INFO(out);
+    REQUIRE(rc == 0);
+    std::vector<std::string> one, two;
+    for (const auto& e : fs::directory_iterator(dir / "r1")) one.push_back(e.path().filename());
+    for (const auto& e : fs::directory_iterator(dir / "r2")) two.push_back(e.path().filename());
+    std::sort(one.begin(), one.end()), std::sort(two.begin(), two.end());
+    CHECK(one.size() == 10);  // 5 prompts x 2 samples
+    REQUIRE(one == two);
+    for (const auto& f : one) {
+      std::ifstream a(dir / ("r1/" + f), std::ios::binary), b(dir / ("r2/" + f), std::ios::binary);
+      CHECK(std::string(std::istreambuf_iterator<char>(a), {}) == std::string(std::istreambuf_iterator<char>(b), {}));
+    }
+    sh(fmt::format("{} -o {} --shard 0/2", render, dir / "grid.png"), &out);
+    CHECK_THAT(out, Catch::Contains("needs one file a record: put {name} or {index} in -o"));
+  }
 }
 
 TEST_CASE("motion-train-bipo under torchrun (when installed) is the same training as 1 rank", "[dist]") {

@@ -45,6 +45,7 @@ class T2MSource : public MotionSource {
             std::shared_ptr<TextEncoder> text, motion::Normalizer eval_norm, SampleOptions opts);
   std::string name() const override { return name_; }
   std::pair<torch::Tensor, torch::Tensor> generate(const EvalBatch& batch, int64_t sample) override;
+  void seek(uint64_t call) override { n_calls_ = call; }
   // Generated token lengths of the last call, [B] int64 (before the L = 0 rule).
   const torch::Tensor& last_token_lengths() const { return last_lengths_; }
 
@@ -97,6 +98,7 @@ class EditSource : public MotionSource {
              std::shared_ptr<TextEncoder> text, motion::Normalizer eval_norm, SampleOptions opts);
   std::string name() const override { return name_; }
   std::pair<torch::Tensor, torch::Tensor> generate(const EvalBatch& batch, int64_t sample) override;
+  void seek(uint64_t call) override { n_calls_ = call; }
   // The batch's edit requests (what generate() passes to edit_tokens): tokens [6, M] with the
   // kept segments' codes (0 at the regenerated positions), windows covering every other position.
   std::vector<EditRequest> requests(const EvalBatch& batch) const;

@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "bipo/dist.h"
 #include "bipo/evaluator.h"
 #include "motion/data/dataset.h"  // motion::Caption (a plain struct)
 #include "motion/eval/metrics.h"
@@ -84,6 +85,11 @@ class MotionSource {
   // `sample` counts the generations of this batch (0..29 for MultiModality).
   virtual std::pair<torch::Tensor, torch::Tensor> generate(const EvalBatch& batch,
                                                            int64_t sample) = 0;
+  // Makes the next generate() the `call`-th call of a whole evaluation in one process (calls
+  // count from 0: repeat by repeat, batch by batch, sample by sample), so that a rank that
+  // generates only some of the batches draws what one process would. Sources whose draws do
+  // not depend on the call ignore it.
+  virtual void seek(uint64_t call) {}
 };
 
 struct EvalOptions {
@@ -128,9 +134,16 @@ EvalRow evaluate_real(Evaluator& evaluator, const std::vector<EvalClip>& clips,
 // R-precision and MM-Dist of the captions vs the generated motions, Diversity of the generated
 // set; MultiModality over mm_generations generations of every test prompt in the first
 // mm_repeats repeats (the metrics use the first of them).
+//
+// With `dist` (bipo/dist.h), the generation is split over the ranks: every rank draws the same
+// batches, rank r generates batches r, r + N, r + 2N, ... of each repeat (source.seek() keeps
+// each batch's seed), and the batches' embeddings are all-gathered at the end of each repeat, so
+// every rank computes the metrics of one process from the same embeddings in the same order: the
+// row equals the 1-rank row for the same seed and thread count.
 EvalRow evaluate_source(Evaluator& evaluator, MotionSource& source,
                         const std::vector<EvalClip>& clips, const motion::Normalizer& norm,
-                        const motion::WordVectors& wv, const EvalOptions& opt);
+                        const motion::WordVectors& wv, const EvalOptions& opt,
+                        DistGroup* dist = nullptr);
 
 // Table 1 layout: | Methods | Top-1 | Top-2 | Top-3 | FID | MM-Dist | Diversity | MultiModality |
 // with "mean±ci" cells (3 decimals, ".003" style CI) and "-" where a metric is absent.
