@@ -19,9 +19,9 @@
 #   TEXT_EPOCHS   20      VQ_ITERS 1700    VQ_WARMUP 300    VQ_BATCH 64    EVAL_ITERS 1000
 #   BIPO_ITERS    1200    BIPO_BATCH 32    BIPO_DIM 64    BIPO_LAYERS 2    BIPO_HEADS 4
 #   THREADS       2 (torch threads per job)
-#   RANKS         1: with N > 1, motion-train-vq and motion-train-bipo run data-parallel as N
-#                 processes of one thread each (scripts/dist_local.sh; docs/distributed.md), the
-#                 same training as one process
+#   RANKS         1: with N > 1, every trainer runs data-parallel as N processes of one thread
+#                 each (scripts/dist_local.sh; docs/distributed.md), the same training as one
+#                 process (the evaluator's dropout aside)
 # Each step is skipped when its output exists; delete the file to redo it.
 set -euo pipefail
 
@@ -54,7 +54,7 @@ if [ ! -f "$data/train.txt" ]; then
 fi
 
 if [ ! -f "$models/builtin_text.safetensors" ]; then
-  "$bin/motion-train-text" --data "$data" -o "$models/builtin_text.safetensors" \
+  "${launch[@]}" "$bin/motion-train-text" --data "$data" -o "$models/builtin_text.safetensors" \
     --epochs "${TEXT_EPOCHS:-20}" --seed 0 --threads 1
 fi
 
@@ -66,7 +66,7 @@ if [ ! -f "$models/tokenizer.tok" ]; then
 fi
 
 if [ ! -f "$models/evaluator.safetensors" ]; then
-  OMP_NUM_THREADS=$threads "$bin/motion-train-eval" --data "$data" -o "$models/evaluator.safetensors" \
+  OMP_NUM_THREADS=$vq_threads "${launch[@]}" "$bin/motion-train-eval" --data "$data" -o "$models/evaluator.safetensors" \
     --size small --seed 123 --decomp-iters "${EVAL_ITERS:-1000}" --match-iters "${EVAL_ITERS:-1000}"
 fi
 
