@@ -70,6 +70,8 @@ int eval_main(int argc, char** argv) {
   cli.add_flag("--real-only", real_only, "Only the 'Real motion' row");
   cli.add_flag("--no-refine", no_refine,
                "Generate with the AR phase only (no bidirectional refinement), e.g. for models trained without BA");
+  int64_t refine_passes = 0;
+  app::add_refine_passes(cli, refine_passes);
   cli.add_option("--label", label, "Name of the method's row (default: 'BiPO (ours, <model file>)' "
                  "and the like)");
   cli.add_flag("--json", json, "JSON instead of a markdown table");
@@ -108,7 +110,7 @@ int eval_main(int argc, char** argv) {
   if (!real_only) {
     bipo::keep_freed_memory();
     auto method = bipo::make_eval_method(task, model_path, tokenizer_path, text_encoder, norm, opt.seed, !no_refine,
-                                         label, [](const std::string& m) { app::warn("{}", m); });
+                                         label, [](const std::string& m) { app::warn("{}", m); }, refine_passes);
     source = std::move(method.source);
     extra = method.json_fields;
     if (opt.mm && task != "t2m") {

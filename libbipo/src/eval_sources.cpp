@@ -230,11 +230,15 @@ std::pair<torch::Tensor, torch::Tensor> EditSource::generate(const EvalBatch& ba
 
 EvalMethod make_eval_method(const std::string& task, const std::string& model_path, const std::string& tokenizer_path,
                             std::string text_spec, const motion::Normalizer& norm, uint64_t seed, bool refine,
-                            const std::string& label, const std::function<void(const std::string&)>& warn) {
+                            const std::string& label, const std::function<void(const std::string&)>& warn,
+                            int64_t refine_passes) {
   SampleOptions so;  // the protocol: categorical, temperature 1, no top-k, refinement on
   so.seed = seed;
   so.refine = refine;
-  const std::string how = refine ? "" : ", no refinement";
+  so.refine_passes = refine_passes;
+  const std::string how = !refine ? ", no refinement"
+                          : refine_passes > 0 ? fmt::format(", {} refine passes", refine_passes)
+                                              : "";
   if (task == "recon") {
     std::shared_ptr<Tokenizer> tok;
     if (tokenizer_path.empty() && !model_path.empty())

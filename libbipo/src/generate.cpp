@@ -16,6 +16,9 @@ void SampleOptions::validate(const TransformerConfig& config) const {
     throw Error(fmt::format("sampling: temperature must be > 0, got {}", temperature));
   if (top_k < 0 || top_k > kNumClasses)
     throw Error(fmt::format("sampling: top-k must be in [0, {}] (0 = off), got {}", kNumClasses, top_k));
+  if (refine_passes < 0 || refine_passes > config.max_tokens())
+    throw Error(fmt::format("sampling: refine passes must be in [0, {}] (0 = the official one pass per position), "
+                            "got {}", config.max_tokens(), refine_passes));
   if (length < 0 || length > config.max_tokens())
     throw Error(fmt::format("sampling: length must be in [1, {}] tokens (0 = from END), got {}",
                             config.max_tokens(), length));
@@ -26,21 +29,35 @@ void keep_freed_memory() {
   mallopt(M_TRIM_THRESHOLD, 1 << 30);
 }
 
-torch::Tensor sample_tokens(const torch::Tensor& logits, const SampleOptions& opts, torch::Generator& gen,
-                            bool ban_end) {
+namespace {
+
+// ban_end, then (sampling only) the temperature and top-k, over the last dim.
+torch::Tensor shaped_logits(const torch::Tensor& logits, const SampleOptions& opts, bool ban_end) {
   auto l = logits;
   if (ban_end) {
     l = l.clone();
-    l.select(1, kEndId).fill_(-std::numeric_limits<float>::infinity());
+    l.select(-1, kEndId).fill_(-std::numeric_limits<float>::infinity());
   }
-  if (opts.greedy) return l.argmax(1);
+  if (opts.greedy) return l;
   if (opts.temperature != 1.0) l = l / opts.temperature;
-  if (opts.top_k > 0 && opts.top_k < l.size(1)) {
-    auto kth = std::get<0>(l.topk(opts.top_k, 1)).select(1, opts.top_k - 1).unsqueeze(1);
+  if (opts.top_k > 0 && opts.top_k < l.size(-1)) {
+    auto kth = std::get<0>(l.topk(opts.top_k, -1)).select(-1, opts.top_k - 1).unsqueeze(-1);
     l = l.masked_fill(l < kth, -std::numeric_limits<float>::infinity());
   }
-  auto probs = torch::softmax(l, 1);
-  return torch::multinomial(probs, 1, /*replacement=*/false, gen).squeeze(1);
+  return l;
+}
+
+}  // namespace
+
+torch::Tensor sample_tokens(const torch::Tensor& logits, const SampleOptions& opts, torch::Generator& gen,
+                            bool ban_end) {
+  const auto l = shaped_logits(logits, opts, ban_end);
+  if (opts.greedy) return l.argmax(1);
+  return torch::multinomial(torch::softmax(l, 1), 1, /*replacement=*/false, gen).squeeze(1);
+}
+
+torch::Tensor sampling_probs(const torch::Tensor& logits, const SampleOptions& opts, bool ban_end) {
+  return torch::softmax(shaped_logits(logits, opts, ban_end), -1);
 }
 
 torch::Tensor decode_lengths(const torch::Tensor& tokens) {
@@ -143,6 +160,47 @@ torch::Tensor fill_masked(BipoTransformer& model, const torch::Tensor& clip, con
   return fill_masked(model, clip, tokens, fill, opts, gens, ban_end);
 }
 
+namespace {
+
+// The --refine-passes K decoding: K passes over the whole sequence; each samples every masked
+// position and commits the most confident ceil(left / passes left) of each (row, part).
+torch::Tensor fill_in_passes(BipoTransformer& model, const torch::Tensor& clip, torch::Tensor work,
+                             const torch::Tensor& f, const SampleOptions& opts, std::vector<torch::Generator>& gens,
+                             bool ban_end) {
+  const int64_t B = work.size(0), T = work.size(2), K = opts.refine_passes;
+  auto left = f.clone();  // [B, 6, T] still masked
+  for (int64_t j = 0; j < K; ++j) {
+    const auto n_left = left.sum(2);  // [B, 6]
+    if (n_left.max().item<int64_t>() == 0) break;
+    auto out = model->forward_bi(work, clip, {}, {});  // 6 x [B, T + 2, 513]; output n + 1 predicts token n
+    const auto probs = sampling_probs(torch::stack(out, 1).narrow(2, 1, T), opts, ban_end);  // [B, 6, T, 513]
+    torch::Tensor sampled;  // [B, 6, T]
+    if (opts.greedy) {
+      sampled = probs.argmax(-1);
+    } else if (gens.size() == 1) {
+      sampled = torch::multinomial(probs.reshape({B * kNumParts * T, kNumClasses}), 1, false, gens[0])
+                    .view({B, kNumParts, T});
+    } else {
+      std::vector<torch::Tensor> rows;
+      for (int64_t b = 0; b < B; ++b)
+        rows.push_back(torch::multinomial(probs[b].reshape({kNumParts * T, kNumClasses}), 1, false,
+                                          gens[static_cast<size_t>(b)]).view({kNumParts, T}));
+      sampled = torch::stack(rows);
+    }
+    // Confidence = the probability of the drawn token; positions already known rank last.
+    auto conf = probs.gather(-1, sampled.unsqueeze(-1)).squeeze(-1).masked_fill(left.logical_not(), -1.0f);
+    const auto order = std::get<1>(conf.sort(/*stable=*/true, /*dim=*/2, /*descending=*/true));
+    const auto rank = order.argsort(/*dim=*/static_cast<int64_t>(2), /*descending=*/false);
+    const auto take = (n_left + (K - j - 1)).div(K - j, "floor");  // ceil(left / passes left)
+    const auto commit = rank.lt(take.unsqueeze(2)).logical_and(left);
+    work = torch::where(commit, sampled, work);
+    left = left.logical_and(commit.logical_not());
+  }
+  return work;
+}
+
+}  // namespace
+
 torch::Tensor fill_masked(BipoTransformer& model, const torch::Tensor& clip, const torch::Tensor& tokens,
                           const torch::Tensor& fill, const SampleOptions& opts, std::vector<torch::Generator>& gens,
                           bool ban_end) {
@@ -157,6 +215,7 @@ torch::Tensor fill_masked(BipoTransformer& model, const torch::Tensor& clip, con
   auto work = tokens.clone();
   const auto f = fill.to(torch::kBool);
   work.masked_fill_(f, kMaskId);
+  if (opts.refine_passes > 0) return fill_in_passes(model, clip, work, f, opts, gens, ban_end);
   const auto any = f.any(1).any(0);  // [T]
   auto any_acc = any.accessor<bool, 1>();
   ForwardOptions fo;

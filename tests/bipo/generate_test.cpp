@@ -166,3 +166,65 @@ TEST_CASE("decode_lengths and cut_tokens follow the official rule", "[generate]"
   CHECK(cut_tokens(t[0], 3).sizes() == torch::IntArrayRef({6, 3}));
   CHECK(decode_lengths(torch::zeros({1, 6, 5}, torch::kLong))[0].item<int64_t>() == 5);
 }
+
+TEST_CASE("refine passes: K passes fill every masked position and keep the known ones", "[generate][refine]") {
+  auto m = tiny_model(21);
+  torch::manual_seed(8);
+  const int64_t B = 3, T = 20;
+  const auto clip = torch::randn({B, 8});
+  auto tokens = torch::randint(0, kEndId, {B, kNumParts, T}, torch::kLong);
+  auto fill = torch::zeros({B, kNumParts, T}, torch::kBool);
+  fill.slice(2, 0, T, 2).fill_(true);  // the even positions, as the official refinement
+  fill[1][2].narrow(0, 1, 3).fill_(true);  // and a few more in one part of one row
+  SampleOptions o;
+  o.greedy = true;
+  o.refine_passes = 1;
+  // One pass: every masked position is the argmax of one bidirectional pass over the masked input.
+  auto g0 = at::detail::createCPUGenerator(0);
+  const auto one = fill_masked(m, clip, tokens, fill, o, g0, false);
+  {
+    torch::NoGradGuard ng;
+    const auto masked = tokens.masked_fill(fill, kMaskId);
+    const auto out = m->forward_bi(masked, clip, {}, {});
+    const auto want = torch::stack(out, 1).narrow(2, 1, T).argmax(-1);
+    CHECK(torch::equal(one, torch::where(fill, want, tokens)));
+  }
+  for (int64_t K : {2, 5, 10}) {
+    o.greedy = false;
+    o.seed = 4;
+    o.refine_passes = K;
+    auto gens = sampling_streams(o, B, kRefineSalt);
+    const auto r = fill_masked(m, clip, tokens, fill, o, gens, /*ban_end=*/true);
+    INFO("K = " << K);
+    CHECK(torch::equal(r.masked_select(fill.logical_not()), tokens.masked_select(fill.logical_not())));
+    CHECK(r.masked_select(fill).lt(kEndId).all().item<bool>());  // no MASK left, END banned
+    auto again = sampling_streams(o, B, kRefineSalt);
+    CHECK(torch::equal(r, fill_masked(m, clip, tokens, fill, o, again, true)));
+  }
+  // In greedy mode more passes give more context: K = number of masked positions per part
+  // commits one position a pass, in confidence order, so the result can differ from K = 1.
+  o = {};
+  o.greedy = true;
+  o.refine_passes = 13;
+  auto g = sampling_streams(o, B);
+  const auto many = fill_masked(m, clip, tokens, fill, o, g, false);
+  CHECK(torch::equal(many.masked_select(fill.logical_not()), tokens.masked_select(fill.logical_not())));
+  CHECK_FALSE(torch::equal(many, one));
+}
+
+TEST_CASE("refine passes: generate uses them, and 0 is the official refinement", "[generate][refine]") {
+  auto m = tiny_model();
+  torch::manual_seed(9);
+  const auto clip = torch::randn({2, 8});
+  SampleOptions o;
+  o.seed = 6;
+  const auto exact = generate(m, clip, o);
+  o.refine_passes = 3;
+  const auto fast = generate(m, clip, o);
+  CHECK(torch::equal(fast.phase1, exact.phase1));  // the AR phase is shared
+  const auto odd = torch::arange(1, 10, 2);
+  CHECK(torch::equal(fast.tokens.index_select(2, odd), exact.tokens.index_select(2, odd)));
+  CHECK_FALSE(torch::equal(fast.tokens, exact.tokens));
+  o.refine_passes = 51;
+  CHECK_THROWS_WITH(o.validate(m->config()), Catch::Contains("refine passes must be in [0, 10]"));
+}

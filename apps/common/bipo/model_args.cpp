@@ -30,6 +30,17 @@ void add_sample_options(CLI::App& cli, bipo::SampleOptions& so, const std::strin
   cli.add_option("--temperature", so.temperature, "Softmax temperature")->check(CLI::PositiveNumber);
   cli.add_option("--top-k", so.top_k, "Sample among the k most likely tokens (0 = off)")->check(CLI::Range(0, 513));
   cli.add_flag_callback("--no-refine", [&so] { so.refine = false; }, no_refine_help);
+  add_refine_passes(cli, so.refine_passes);
+}
+
+CLI::Option* add_refine_passes(CLI::App& cli, int64_t& passes) {
+  return cli
+      .add_option("--refine-passes", passes,
+                  "Faster refinement, NOT the official decoding: K passes over the whole sequence, each filling "
+                  "the most confident of the masked positions (0 = the official one pass per position; "
+                  "docs/generation.md measures K = 5)")
+      ->check(CLI::Range(0, 512))
+      ->type_name("K");
 }
 
 CLI::Option* add_output_kind(CLI::App& cli, ModelOptions& m, const std::string& help) {

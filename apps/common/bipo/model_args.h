@@ -31,6 +31,8 @@ struct ModelOptions {
 void add_model_options(CLI::App& cli, CommonOptions& o, ModelOptions& m);
 // --greedy, --temperature, --top-k and --no-refine into `so`; `no_refine_help` documents the last.
 void add_sample_options(CLI::App& cli, bipo::SampleOptions& so, const std::string& no_refine_help);
+// --refine-passes K (bipo::SampleOptions::refine_passes); part of add_sample_options.
+CLI::Option* add_refine_passes(CLI::App& cli, int64_t& passes);
 // --as features|joints|tokens into m.output.
 CLI::Option* add_output_kind(CLI::App& cli, ModelOptions& m, const std::string& help);
 // -m/--model FILE.tok into o.model (default: the shipped tokenizer).

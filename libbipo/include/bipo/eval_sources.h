@@ -124,12 +124,14 @@ struct EvalMethod {
 // model_path "" = the shipped model; tokenizer_path "" = the model's (recon without a model:
 // the shipped tokenizer); text_spec "" = the encoder the model was trained with (a hash that
 // differs from the recorded one goes to `warn`). Sampling is the protocol's (categorical,
-// temperature 1, no top-k) with `seed`, refinement as `refine`. label "" = "BiPO (ours,
-// <model file>)" and the like.
+// temperature 1, no top-k) with `seed`, refinement as `refine` in `refine_passes` passes (0 = the
+// official decoding; SampleOptions::refine_passes). label "" = "BiPO (ours, <model file>)" and
+// the like.
 EvalMethod make_eval_method(const std::string& task, const std::string& model_path, const std::string& tokenizer_path,
                             std::string text_spec, const motion::Normalizer& eval_norm, uint64_t seed, bool refine,
                             const std::string& label,
-                            const std::function<void(const std::string&)>& warn = nullptr);
+                            const std::function<void(const std::string&)>& warn = nullptr,
+                            int64_t refine_passes = 0);
 
 // The evaluator's word vectors: the GloVe folder `glove` (files <prefix>_...) when given, else
 // the vectors stored in an evaluator trained by motion-train-eval. Throws bipo::Error when there

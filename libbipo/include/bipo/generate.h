@@ -18,6 +18,12 @@ struct SampleOptions {
   double temperature = 1.0;  // > 0; 1 = the official softmax
   int64_t top_k = 0;         // 0 = off (as in the reference); else keep the k largest logits
   bool refine = true;        // false: skip the bidirectional refinement (--no-refine)
+  // 0: the official refinement, one bidirectional pass per filled position, left to right.
+  // K > 0 (--refine-passes K): a faster decoding that is NOT the official one: K passes over the
+  // whole sequence, each sampling every still-masked position and keeping the most confident
+  // ceil(left / passes left) of them per part (MaskGIT-style), so the refinement costs K passes
+  // instead of one per position (25 for a full-length motion).
+  int64_t refine_passes = 0;
   // Forced length in tokens (1..block_size - 1); 0 = from the END predictions. With a forced
   // length L, END is never sampled before L, tokens L.. are END, PAD, ..., and refinement covers
   // the even positions < L only.
@@ -58,6 +64,9 @@ torch::Tensor cut_tokens(const torch::Tensor& tokens, int64_t length);
 // The generator is used only for categorical sampling.
 torch::Tensor sample_tokens(const torch::Tensor& logits, const SampleOptions& opts,
                             torch::Generator& gen, bool ban_end = false);
+// The distribution that sample_tokens draws from: logits [..., 513] -> probabilities after
+// ban_end, the temperature and top-k (greedy: the plain softmax).
+torch::Tensor sampling_probs(const torch::Tensor& logits, const SampleOptions& opts, bool ban_end = false);
 
 // A KV cache hit check helper for tests and benches: the AR phase only (no refinement), giving
 // the tokens [B, 6, T + 1] before the last one is dropped, and the step logits [B, T + 1, 6, 513].
@@ -71,7 +80,8 @@ ArTrace run_ar_phase(BipoTransformer& model, const torch::Tensor& clip, const Sa
 // Fills the positions of `tokens` [B, 6, T] that `fill` [B, 6, T] (bool) marks, one
 // bidirectional pass per position that any sample fills, left to right; the known ids stay
 // (bit for bit). Those positions are MASK during the passes. ban_end: never sample END.
-// Returns the filled tokens [B, 6, T].
+// Returns the filled tokens [B, 6, T]. With opts.refine_passes = K > 0, the K-pass confidence
+// order instead (see SampleOptions::refine_passes).
 torch::Tensor fill_masked(BipoTransformer& model, const torch::Tensor& clip, const torch::Tensor& tokens,
                           const torch::Tensor& fill, const SampleOptions& opts, torch::Generator& gen,
                           bool ban_end);
