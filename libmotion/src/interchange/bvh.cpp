@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "motion/core/error.h"
+#include "motion/interchange/bvh_rig.h"
 #include "motion/io/file.h"
 
 namespace motion {
@@ -125,6 +126,7 @@ int Bvh::find(const std::string& name) const {
 Bvh parse_bvh(const std::string& text, const std::string& what) {
   Tokenizer tk(text, what);
   Bvh bvh;
+  bvh.source = what;
   tk.expect("HIERARCHY");
   int n_channels = 0;
   std::function<void(int)> parse_joint = [&](int parent) {
@@ -235,34 +237,42 @@ void write_bvh(const std::string& path, const Bvh& bvh) {
   write_file_atomic(path, text.data(), text.size());
 }
 
+void bvh_pose(const Bvh& bvh, int64_t t, std::vector<Mat3>& g, std::vector<Vec3>& p) {
+  const size_t nj = bvh.joints.size();
+  g.resize(nj);
+  p.resize(nj);
+  const double* row = bvh.frames.ptr() + t * bvh.n_channels();
+  for (size_t j = 0; j < nj; ++j) {
+    const auto& b = bvh.joints[j];
+    Vec3 tr = b.offset;
+    Mat3 r = Mat3::Identity();
+    for (size_t c = 0; c < b.channels.size(); ++c) {
+      const std::string& name = b.channels[c];
+      const double v = row[b.channel_start + static_cast<int>(c)];
+      if (is_position(name)) tr[name[0] - 'X'] = v;
+      else r = r * axis_rot(name[0], v);
+    }
+    if (b.parent < 0) {
+      g[j] = r;
+      p[j] = tr;
+    } else {
+      const size_t q = static_cast<size_t>(b.parent);
+      g[j] = g[q] * r;
+      p[j] = p[q] + g[q] * tr;
+    }
+  }
+}
+
 DoubleArray bvh_positions(const Bvh& bvh) {
   const int64_t nt = bvh.n_frames();
-  const int nj = static_cast<int>(bvh.joints.size());
-  const int nc = bvh.n_channels();
+  const int64_t nj = static_cast<int64_t>(bvh.joints.size());
   DoubleArray out({nt, nj, 3});
-  std::vector<Mat3> g(static_cast<size_t>(nj));
-  std::vector<Vec3> p(static_cast<size_t>(nj));
+  std::vector<Mat3> g;
+  std::vector<Vec3> p;
   for (int64_t t = 0; t < nt; ++t) {
-    const double* row = bvh.frames.ptr() + t * nc;
-    for (int j = 0; j < nj; ++j) {
-      const auto& b = bvh.joints[j];
-      Vec3 tr = b.offset;
-      Mat3 r = Mat3::Identity();
-      for (size_t c = 0; c < b.channels.size(); ++c) {
-        const std::string& name = b.channels[c];
-        const double v = row[b.channel_start + static_cast<int>(c)];
-        if (is_position(name)) tr[name[0] - 'X'] = v;
-        else r = r * axis_rot(name[0], v);
-      }
-      if (b.parent < 0) {
-        g[j] = r;
-        p[j] = tr;
-      } else {
-        g[j] = g[b.parent] * r;
-        p[j] = p[b.parent] + g[b.parent] * tr;
-      }
-      for (int k = 0; k < 3; ++k) out.data[static_cast<size_t>((t * nj + j) * 3 + k)] = p[j][k];
-    }
+    bvh_pose(bvh, t, g, p);
+    for (int64_t j = 0; j < nj; ++j)
+      for (int k = 0; k < 3; ++k) out.data[static_cast<size_t>((t * nj + j) * 3 + k)] = p[static_cast<size_t>(j)][k];
   }
   return out;
 }
@@ -431,88 +441,112 @@ std::map<std::string, std::string> bvh_joint_map(const Skeleton& skel, const std
   return it->second;
 }
 
+namespace {
+
+struct Units {
+  const char* name;
+  double scale;  // file units -> metres
+};
+constexpr Units kUnits[] = {{"m", 1.0}, {"cm", 0.01}, {"mm", 0.001}, {"in", 0.0254}, {"cmu", 0.0254 / 0.45}};
+
+Vec3 joint_at(const DoubleArray& a, int64_t t, int j) {
+  const double* p = a.ptr() + (t * a.dim(1) + j) * 3;
+  return Vec3(p[0], p[1], p[2]);
+}
+
+}  // namespace
+
 DoubleArray import_bvh(const Bvh& bvh, const Skeleton& skel, const BvhImportOptions& opt,
                        BvhImportReport* report) {
-  if (bvh.n_frames() < 1) throw Error("BVH import: the file has no frames");
-  // Names without a namespace prefix ("mixamorig:Hips" -> "Hips").
-  auto bare = [](const std::string& n) {
-    const auto c = n.rfind(':');
-    return c == std::string::npos ? n : n.substr(c + 1);
-  };
-  auto find_joint = [&](const std::string& name) {
-    for (size_t i = 0; i < bvh.joints.size(); ++i)
-      if (bvh.joints[i].name == name || bare(bvh.joints[i].name) == name) return static_cast<int>(i);
-    return -1;
-  };
-  std::string preset = opt.preset;
-  std::map<std::string, std::string> map;
+  const std::string what = bvh.source.empty() ? std::string("BVH import") : bvh.source;
+  if (bvh.n_frames() < 1) throw Error(fmt::format("{}: the file has no frames", what));
+  BvhRig rig;
   if (!opt.map_file.empty()) {
-    map = bvh_joint_map(skel, "", opt.map_file);
-    preset = "file";
-  } else if (preset == "auto") {
-    int best = -1;
-    for (const char* p : {"ours", "mixamo", "cmu"}) {
-      if (skel.name != "t2m" && std::string(p) != "ours") continue;
-      const auto m = bvh_joint_map(skel, p);
-      int hits = 0;
-      for (const auto& [ours, theirs] : m) hits += find_joint(theirs) >= 0;
-      if (hits > best) { best = hits; preset = p; map = m; }
-    }
+    rig = bvh_rig_from_map(bvh, skel, bvh_joint_map(skel, "", opt.map_file), "file");
+  } else if (opt.preset == "auto") {
+    rig = find_bvh_rig(bvh, skel);
   } else {
-    map = bvh_joint_map(skel, preset);
+    rig = bvh_rig_from_map(bvh, skel, bvh_joint_map(skel, opt.preset), opt.preset);
   }
-  std::vector<int> src(static_cast<size_t>(skel.n_joints), -1);
-  std::vector<std::string> missing;
-  for (int j = 0; j < skel.n_joints; ++j) {
-    const auto it = map.find(skel.joint_names[j]);
-    if (it != map.end()) src[j] = find_joint(it->second);
-    if (src[j] < 0) missing.push_back(skel.joint_names[j] + (it != map.end() ? " (" + it->second + ")" : ""));
-  }
-  if (!missing.empty())
-    throw Error(fmt::format("BVH import: joint map '{}' leaves {} joint(s) unmatched: {}; give --map FILE with "
-                            "lines 'our_joint = their_joint'", preset, missing.size(), fmt::join(missing, ", ")));
-  const DoubleArray all = bvh_positions(bvh);
-  const int64_t nt = all.dim(0);
-  const int64_t nb = all.dim(1);
-  DoubleArray pos({nt, skel.n_joints, 3});
-  for (int64_t t = 0; t < nt; ++t)
-    for (int j = 0; j < skel.n_joints; ++j)
-      for (int k = 0; k < 3; ++k)
-        pos.data[static_cast<size_t>((t * skel.n_joints + j) * 3 + k)] =
-            all.data[static_cast<size_t>((t * nb + src[j]) * 3 + k)];
-
-  auto at = [&](int64_t t, int j) {
-    const double* p = pos.ptr() + (t * skel.n_joints + j) * 3;
-    return Vec3(p[0], p[1], p[2]);
-  };
-  // Axis: the body's up direction, pelvis -> head averaged over the clip (robust to sitting,
-  // where the feet are in front of the body).
+  std::vector<std::string> notes = rig.notes;
+  DoubleArray pos = bvh_rig_positions(bvh, rig);  // [T, J, 3] file units
+  const int64_t nt = pos.dim(0);
+  const int nj = skel.n_joints;
   const int head = skel.n_joints > 15 ? 15 : skel.n_joints - 1;
+
+  // Up: the body's pelvis -> head direction averaged over the clip (robust to sitting, where the
+  // feet are ahead of the body), snapped to an axis. The rest pose may be authored otherwise.
+  Vec3 mean_up = Vec3::Zero();
+  for (int64_t t = 0; t < nt; ++t) mean_up += joint_at(pos, t, head) - joint_at(pos, t, 0);
   Vec3 up = Vec3::Zero();
-  for (int64_t t = 0; t < nt; ++t) up += at(t, head) - at(t, 0);
-  up /= static_cast<double>(nt);
-  std::string axis = opt.axis;
-  if (axis == "auto") axis = std::abs(up.z()) > std::abs(up.y()) ? "z-up" : "y-up";
-  if (axis != "y-up" && axis != "z-up")
-    throw Error(fmt::format("BVH import: unknown axis '{}' (expected auto, y-up or z-up)", opt.axis));
-  const double height = axis == "z-up" ? up.z() : up.y();  // pelvis to head, about 0.5-0.8 m
-  if (height < 0) throw Error(fmt::format("BVH import: the body is upside down along {} (head below feet)", axis));
-  double scale = 1.0;
+  if (opt.axis == "auto") {
+    int k = 0;
+    mean_up.cwiseAbs().maxCoeff(&k);
+    up[k] = mean_up[k] < 0 ? -1 : 1;
+    notes.push_back(fmt::format("up axis {}{} from the pelvis -> head direction in the data{}", up[k] < 0 ? "-" : "+",
+                                "XYZ"[k], up.dot(rig.rest_up) < 0.5 ? " (the rest pose is authored otherwise)" : ""));
+  } else if (opt.axis == "y-up") {
+    up = Vec3::UnitY();
+  } else if (opt.axis == "z-up") {
+    up = Vec3::UnitZ();
+  } else {
+    throw Error(fmt::format("{}: unknown axis '{}' (expected auto, y-up or z-up)", what, opt.axis));
+  }
+  if (mean_up.dot(up) <= 0)
+    throw Error(fmt::format("{}: the body is upside down along {} (head below the pelvis)", what,
+                            opt.axis == "auto" ? "its up axis" : opt.axis));
+  int up_k = 0;
+  up.cwiseAbs().maxCoeff(&up_k);
+  const std::string axis = std::string(up[up_k] < 0 ? "-" : "") + "xyz"[up_k] + "-up";
+  // The rotation that takes `up` to +Y: Z up is -90 degrees about X, (x, y, z) -> (x, z, -y),
+  // the inverse of motion-export --axis z-up.
+  Mat3 to_y = Mat3::Identity();
+  if (axis == "z-up") to_y = axis_rot('X', -90.0);
+  else if (axis == "-z-up") to_y = axis_rot('X', 90.0);
+  else if (axis == "x-up") to_y = axis_rot('Z', 90.0);
+  else if (axis == "-x-up") to_y = axis_rot('Z', -90.0);
+  else if (axis == "-y-up") to_y = axis_rot('X', 180.0);
+
+  // Units: the candidate that makes the rest pose's head height about 1.5 m (our head joint on
+  // an adult) and the root's median height above the lowest joint in the data about 0.9 m.
+  const DoubleArray rest = bvh_rig_rest_positions(bvh, rig);
+  double rest_low = 1e300;
+  for (int j = 0; j < nj; ++j) rest_low = std::min(rest_low, joint_at(rest, 0, j).dot(rig.rest_up) / 1.0);
+  const double rest_height = joint_at(rest, 0, head).dot(rig.rest_up) - rest_low;
+  std::vector<double> root_h(static_cast<size_t>(nt));
+  for (int64_t t = 0; t < nt; ++t) {
+    double low = 1e300;
+    for (int j = 0; j < nj; ++j) low = std::min(low, joint_at(pos, t, j).dot(up));
+    root_h[static_cast<size_t>(t)] = joint_at(pos, t, 0).dot(up) - low;
+  }
+  std::nth_element(root_h.begin(), root_h.begin() + nt / 2, root_h.end());
+  const double data_height = root_h[static_cast<size_t>(nt / 2)];
+  double scale = 0;
+  std::string units = opt.units;
   if (opt.units == "auto") {
-    // Pelvis-to-head height of an adult: about 0.5-0.8 m.
-    if (height > 0.15 && height < 1.5) scale = 1.0;
-    else if (height > 15 && height < 150) scale = 0.01;
-    else if (height > 150 && height < 1500) scale = 0.001;
-    else
-      throw Error(fmt::format("BVH import: cannot tell the units from a pelvis-to-head height of {} file units; "
-                              "give --units m|cm|mm|in", height));
-  } else if (opt.units == "m") scale = 1.0;
-  else if (opt.units == "cm") scale = 0.01;
-  else if (opt.units == "mm") scale = 0.001;
-  else if (opt.units == "in") scale = 0.0254;
-  else throw Error(fmt::format("BVH import: unknown units '{}' (expected auto, m, cm, mm, in)", opt.units));
-  const Mat3 to_y = axis == "z-up" ? axis_rot('X', -90.0) : Mat3::Identity();
-  for (int64_t i = 0; i < nt * skel.n_joints; ++i) {
+    if (!(rest_height > 0) || !(data_height > 0))
+      throw Error(fmt::format("{}: cannot tell the units: the head is {} file units above the feet in the rest pose "
+                              "and the root {} above the lowest joint in the data; give --units m|cm|mm|in|cmu",
+                              what, rest_height, data_height));
+    double best = 1e300;
+    for (const auto& u : kUnits) {
+      const double score = std::abs(std::log(u.scale * rest_height / 1.5)) + 0.5 * std::abs(std::log(u.scale * data_height / 0.9));
+      if (score < best) best = score, scale = u.scale, units = u.name;
+    }
+    if (best > 1.0)
+      throw Error(fmt::format("{}: cannot tell the units: a head height of {:.4g} file units in the rest pose and a "
+                              "root height of {:.4g} in the data fit no human in m, cm, mm, in or cmu; give --units",
+                              what, rest_height, data_height));
+    notes.push_back(fmt::format("units {} (x{:.6g} m): the rest pose's head is {:.4g} units ({:.2f} m) above the feet, "
+                                "the root {:.4g} units ({:.2f} m) above the lowest joint in the data (median)",
+                                units, scale, rest_height, rest_height * scale, data_height, data_height * scale));
+  } else {
+    for (const auto& u : kUnits)
+      if (opt.units == u.name) scale = u.scale;
+    if (scale == 0)
+      throw Error(fmt::format("{}: unknown units '{}' (expected auto, m, cm, mm, in, cmu)", what, opt.units));
+  }
+  for (int64_t i = 0; i < nt * nj; ++i) {
     double* p = pos.ptr() + i * 3;
     const Vec3 v = to_y * Vec3(p[0], p[1], p[2]) * scale;
     p[0] = v.x();
@@ -521,13 +555,15 @@ DoubleArray import_bvh(const Bvh& bvh, const Skeleton& skel, const BvhImportOpti
   }
   const double src_fps = 1.0 / bvh.frame_time;
   if (report) {
-    report->preset = preset;
+    report->preset = rig.method;
     report->scale = scale;
+    report->units = units;
     report->axis = axis;
     report->source_fps = src_fps;
     report->mapped.clear();
-    for (int j = 0; j < skel.n_joints; ++j)
-      report->mapped.push_back(fmt::format("{} <- {}", skel.joint_names[j], bvh.joints[src[j]].name));
+    for (int j = 0; j < nj; ++j)
+      report->mapped.push_back(fmt::format("{} <- {}", skel.joint_names[static_cast<size_t>(j)], rig.joints[static_cast<size_t>(j)].how));
+    report->notes = notes;
   }
   return resample_positions(pos, src_fps, opt.fps);
 }

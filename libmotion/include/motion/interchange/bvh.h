@@ -24,6 +24,7 @@ struct BvhJoint {
 };
 
 struct Bvh {
+  std::string source;        // names the file in errors ("'a.bvh'"); set by parse_bvh
   std::vector<BvhJoint> joints;
   double frame_time = 0.05;  // seconds
   DoubleArray frames;        // [T, n_channels], rotations in degrees
@@ -40,7 +41,13 @@ std::string format_bvh(const Bvh& bvh);
 void write_bvh(const std::string& path, const Bvh& bvh);  // atomic
 
 // Global positions of every BVH joint by forward kinematics: [T, n_joints, 3] in file units.
+// Channels apply in the order listed, per joint; a position channel replaces that component of
+// the joint's OFFSET (so a root whose OFFSET and channels both hold the hip height counts it once).
 DoubleArray bvh_positions(const Bvh& bvh);
+// One frame of the same: global rotations (rest frame -> world) and positions of every joint.
+// Resizes `rot` and `pos` to the joint count.
+void bvh_pose(const Bvh& bvh, int64_t t, std::vector<Eigen::Matrix3d>& rot,
+              std::vector<Eigen::Vector3d>& pos);
 
 enum class UpAxis { kYUp, kZUp };
 
@@ -62,25 +69,32 @@ Bvh make_bvh(const Skeleton& skel, const DoubleArray& joints, double fps, const 
 DoubleArray resample_positions(const DoubleArray& joints, double fps_in, double fps_out);
 
 struct BvhImportOptions {
-  std::string preset = "auto";  // "auto", "ours", "mixamo", "cmu"
+  // "auto": find the body from the hierarchy and rest pose (motion/interchange/bvh_rig.h);
+  // "ours", "mixamo", "cmu": map joints by those names.
+  std::string preset = "auto";
   std::string map_file;         // lines "our_joint_name = their_joint_name" ('#' comments)
-  std::string units = "auto";   // "auto", "m", "cm", "mm", "in"
-  std::string axis = "auto";    // "auto", "y-up", "z-up"
+  // "auto": from the body's rest height and the root's height in the data; else "m", "cm", "mm",
+  // "in" or "cmu" (the CMU ASF length unit, inches / 0.45 = 0.05644 m).
+  std::string units = "auto";
+  std::string axis = "auto";    // "auto" (the body's up direction in the data), "y-up", "z-up"
   double fps = 20.0;            // output rate
 };
 
 struct BvhImportReport {
-  std::string preset;       // the preset used
+  std::string preset;       // "hierarchy", or the preset / "file" used
   double scale = 1.0;       // file units -> metres
-  std::string axis;         // "y-up" or "z-up"
+  std::string units;        // "cm", "in", "cmu", ...
+  std::string axis;         // "y-up", "z-up", "x-up", "-y-up", ...
   double source_fps = 0;
-  std::vector<std::string> mapped;  // "pelvis <- Hips", ...
+  std::vector<std::string> mapped;  // "pelvis <- Hips", "left_foot <- synthesized: ...", ...
+  std::vector<std::string> notes;   // how the body, the axes and the units were found
 };
 
 // A joint-name map for `skel` from a preset name or a map file; throws on unknown names.
 std::map<std::string, std::string> bvh_joint_map(const Skeleton& skel, const std::string& preset,
                                                  const std::string& map_file = "");
-// Another rig's BVH -> our joint positions [T, J, 3] (metres, Y up) at opt.fps.
+// Another rig's BVH -> our joint positions [T, J, 3] (metres, Y up) at opt.fps. Throws
+// motion::Error naming bvh.source and what is missing or ambiguous.
 DoubleArray import_bvh(const Bvh& bvh, const Skeleton& skel, const BvhImportOptions& opt,
                        BvhImportReport* report = nullptr);
 
