@@ -176,12 +176,13 @@ std::vector<std::string> bvh_name_words(const std::string& name) {
 
 char bvh_name_side(const std::string& name) {
   const auto w = bvh_name_words(name);
-  if (w.empty()) return 0;
-  for (const std::string* x : {&w.front(), &w.back()}) {
-    if (*x == "l" || *x == "left") return 'L';
-    if (*x == "r" || *x == "right") return 'R';
+  char side = 0;
+  for (const auto& x : w) {
+    const char s = x == "l" || x == "left" ? 'L' : x == "r" || x == "right" ? 'R' : 0;
+    if (s && side && s != side) return 0;  // both: no side
+    if (s) side = s;
   }
-  return 0;
+  return side;
 }
 
 BvhRig find_bvh_rig(const Bvh& bvh, const Skeleton& skel) {

@@ -119,11 +119,17 @@ TEST_CASE("BVH import maps a Mixamo-style rig in cm with Z up at 40 fps", "[bvh]
   BvhImportReport report;
   const Bvh parsed = parse_bvh(format_bvh(rig), "mixamo fixture");
   const DoubleArray back = import_bvh(parsed, skel, BvhImportOptions{}, &report);
-  CHECK(report.preset == "mixamo");
+  CHECK(report.preset == "hierarchy");
+  CHECK(report.units == "cm");
   CHECK(report.axis == "z-up");
   CHECK(report.scale == Approx(0.01));
   CHECK(report.source_fps == Approx(40.0));
   CHECK(max_abs_diff(back, joints) < 1e-4);
+  // The same by the names.
+  BvhImportOptions by_name;
+  by_name.preset = "mixamo";
+  CHECK(max_abs_diff(import_bvh(parsed, skel, by_name, &report), joints) < 1e-4);
+  CHECK(report.preset == "mixamo");
 }
 
 TEST_CASE("BVH import errors name the problem", "[bvh][import]") {
@@ -136,7 +142,11 @@ TEST_CASE("BVH import errors name the problem", "[bvh][import]") {
   CHECK_THROWS_WITH(parse_bvh(one, "'t.bvh'"), Catch::Contains("truncated motion"));
   std::string ok = one.substr(0, one.size() - 4) + "0 0 0\n";
   const Bvh b = parse_bvh(ok, "'t.bvh'");
-  CHECK_THROWS_WITH(import_bvh(b, skel, BvhImportOptions{}), Catch::Contains("unmatched") && Catch::Contains("left_knee"));
+  CHECK_THROWS_WITH(import_bvh(b, skel, BvhImportOptions{}), Catch::Contains("'t.bvh': cannot find the body"));
+  BvhImportOptions by_name;
+  by_name.preset = "cmu";
+  CHECK_THROWS_WITH(import_bvh(b, skel, by_name),
+                    Catch::Contains("'t.bvh': joint map 'cmu' leaves 21 joint(s) unmatched") && Catch::Contains("left_knee (LeftLeg)"));
   CHECK_THROWS_WITH(bvh_joint_map(skel, "nonsense"), Catch::Contains("unknown joint-map preset 'nonsense'"));
 }
 
