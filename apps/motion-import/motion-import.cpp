@@ -16,7 +16,7 @@ int main(int argc, char** argv) {
     auto cli_ptr = app::make_cli(
         "motion-import",
         "Imports a BVH of another skeleton as our 22-joint positions (metres, Y up, 20 fps), or as 263-dim features with --features. The body is found from the hierarchy and the rest pose (legs, spine, arms; names only break ties), and joints the rig lacks (toes, spine joints, collars) are synthesized; --show-map says what was found and why. Units and the up axis come from the body's size and direction in the data. --preset or --map maps joints by name instead; --units and --axis override the detection.",
-        "motion-import cmu_01_01.bvh --show-map --features -o walk.npy && motion-render walk.npy -o walk.mp4");
+        "motion-synth --family walk --seed 1 | motion-features | motion-export -o walk.bvh && motion-import walk.bvh --show-map --features -o back.npy");
     CLI::App& cli = *cli_ptr;
     std::string input;
     app::CommonOptions common;

@@ -211,6 +211,7 @@ BvhRig find_bvh_rig(const Bvh& bvh, const Skeleton& skel) {
   // the spine. A branch is big when it reaches farther than 15% of the body's size.
   int pelvis = root;
   std::vector<int> big;
+  std::string passed;  // a joint on the way down with two big branches: a leg may be missing there
   for (;;) {
     big.clear();
     for (int c : r.kids[static_cast<size_t>(pelvis)])
@@ -218,38 +219,51 @@ BvhRig find_bvh_rig(const Bvh& bvh, const Skeleton& skel) {
     if (big.size() >= 3) break;
     if (big.empty())
       fail(fmt::format("no joint has the two legs and the spine leaving it (followed '{}' down to '{}', which has "
-                       "no big branches)", r.name(root), r.name(pelvis)));
+                       "no big branches){}", r.name(root), r.name(pelvis), passed));
+    if (big.size() == 2 && passed.empty())
+      passed = fmt::format(" ('{}' higher up has only two big branches, {} and {}: is a leg missing?)", r.name(pelvis),
+                           r.name(big[0]), r.name(big[1]));
     pelvis = *std::max_element(big.begin(), big.end(), [&](int a, int b) { return r.count[static_cast<size_t>(a)] < r.count[static_cast<size_t>(b)]; });
   }
   const Vec3 P = r.pos[static_cast<size_t>(pelvis)];
-  // The spine holds the arms and the head: the branch with the most joints. The legs: the two
-  // other branches that reach farthest.
-  std::sort(big.begin(), big.end(), [&](int a, int b) {
-    return r.count[static_cast<size_t>(a)] != r.count[static_cast<size_t>(b)]
-               ? r.count[static_cast<size_t>(a)] > r.count[static_cast<size_t>(b)]
-               : r.reach(a, P) > r.reach(b, P);
-  });
-  const int spine_start = big.front();
-  std::vector<int> legs_start(big.begin() + 1, big.end());
-  std::sort(legs_start.begin(), legs_start.end(), [&](int a, int b) { return r.reach(a, P) > r.reach(b, P); });
-  legs_start.resize(2);
+  // The legs are the two branches most alike (mirror images: the same joint count and reach,
+  // going the same way); the spine is the biggest of the others (it holds the arms and head).
+  auto far_point = [&](int c) {
+    std::vector<Vec3> pts;
+    r.points(c, pts);
+    Vec3 f = P;
+    for (const auto& p : pts)
+      if ((p - P).norm() > (f - P).norm()) f = p;
+    return f;
+  };
+  std::vector<int> legs_start;
+  double best_pair = 1e300;
+  for (size_t a = 0; a < big.size(); ++a)
+    for (size_t b = a + 1; b < big.size(); ++b) {
+      const int x = big[a], y = big[b];
+      const double score = std::abs(r.count[static_cast<size_t>(x)] - r.count[static_cast<size_t>(y)]) +
+                           10 * std::abs(r.reach(x, P) - r.reach(y, P)) / size +
+                           ((far_point(x) - P).dot(far_point(y) - P) < 0 ? 100 : 0);
+      if (score < best_pair) best_pair = score, legs_start = {x, y};
+    }
+  int spine_start = -1;
+  for (int c : big)
+    if (c != legs_start[0] && c != legs_start[1] &&
+        (spine_start < 0 || r.count[static_cast<size_t>(c)] > r.count[static_cast<size_t>(spine_start)]))
+      spine_start = c;
 
   // 2. Up: the legs go down. Snapped to the nearest axis (rest poses are authored on axes).
   Leg leg[2];
   Vec3 down = Vec3::Zero();
   for (int i = 0; i < 2; ++i) {
     leg[i].chain = r.chain(legs_start[static_cast<size_t>(i)], P);
-    std::vector<Vec3> pts;
-    r.points(legs_start[static_cast<size_t>(i)], pts);
-    Vec3 far = P;
-    for (const auto& p : pts)
-      if ((p - P).norm() > (far - P).norm()) far = p;
-    down += (far - P) / 2;
+    down += (far_point(legs_start[static_cast<size_t>(i)]) - P) / 2;
   }
   const double leg_reach = std::max(r.reach(legs_start[0], P), r.reach(legs_start[1], P));
-  if (down.norm() < 0.5 * leg_reach)
-    fail(fmt::format("no legs: the two chains below '{}' ({} and {}) do not go the same way", r.name(pelvis),
-                     r.name(legs_start[0]), r.name(legs_start[1])));
+  const Vec3 f0 = far_point(legs_start[0]) - P, f1 = far_point(legs_start[1]) - P;
+  if (down.norm() < 0.5 * leg_reach || f0.dot(f1) < 0.3 * f0.norm() * f1.norm())
+    fail(fmt::format("no legs: the two chains below '{}' ({} and {}) do not go the same way{}", r.name(pelvis),
+                     r.name(legs_start[0]), r.name(legs_start[1]), passed));
   const Vec3 up = snap_axis(-down);
   rig.rest_up = up;
 

@@ -287,6 +287,12 @@ TEST_CASE("BVH import says which chain is missing", "[bvh][rig]") {
   CHECK_THROWS_WITH(import_bvh(a, skel, BvhImportOptions{}),
                     Catch::Contains("'no_arms.bvh': cannot find the body: no left arm") &&
                         Catch::Contains("Hips > Spine > Spine1 > Spine2 > Neck > Head"));
+  // One leg only.
+  const std::vector<Node> one_leg(nodes.begin(), nodes.begin() + 18);
+  CHECK_THROWS_WITH(import_bvh(parse_bvh(bvh_text(one_leg, still_frames(one_leg, 2, "0 97 0")), "'one_leg.bvh'"), skel,
+                               BvhImportOptions{}),
+                    Catch::Contains("'one_leg.bvh': cannot find the body: no legs") &&
+                        Catch::Contains("'Hips' higher up has only two big branches, Spine and LeftUpLeg: is a leg missing?"));
   // A leg without a knee.
   auto stiff = mixamo_like("", true);
   stiff[14].offset = Vec3(9, -47, 0);  // LeftUpLeg ends at the knee's height
