@@ -186,6 +186,41 @@ TEST_CASE("BVH import takes a rotation-only root from its OFFSET", "[bvh][rig]")
   CHECK(at(j, 1, 10).y() == Approx(0.97 - 0.05 - 0.84 - 0.06).margin(1e-9));
 }
 
+TEST_CASE("BVH import counts a root height held in both OFFSET and position channels once", "[bvh][rig]") {
+  const auto& skel = Skeleton::t2m();
+  auto nodes = mixamo_like("", true);
+  nodes[0].offset = Vec3(0, 97, 0);  // as the 3ds Max export: OFFSET and channels both absolute
+  const DoubleArray j = import_bvh(parse_bvh(bvh_text(nodes, still_frames(nodes, 2, "0 97 0")), "'both.bvh'"), skel,
+                                   BvhImportOptions{});
+  CHECK(at(j, 0, 0).y() == Approx(0.97));
+}
+
+TEST_CASE("BVH position channels on any joint and rotation orders per joint", "[bvh][rig]") {
+  const auto& skel = Skeleton::t2m();
+  // Position channels on every joint, holding the joint's OFFSET: the same body as without.
+  auto nodes = mixamo_like("", true);
+  const DoubleArray plain = import_bvh(parse_bvh(bvh_text(nodes, still_frames(nodes, 2, "0 97 0")), "'a.bvh'"), skel,
+                                       BvhImportOptions{});
+  std::vector<std::string> frame;
+  for (auto& n : nodes) {
+    const Vec3 p = n.parent < 0 ? Vec3(0, 97, 0) : n.offset;
+    for (int k = 0; k < 3; ++k) frame.push_back(std::to_string(p[k]));
+    for (int k = 0; k < 3; ++k) frame.push_back("0");
+    n.channels = "6 Xposition Yposition Zposition Yrotation Xrotation Zrotation";
+  }
+  const DoubleArray six = import_bvh(parse_bvh(bvh_text(nodes, {frame, frame}), "'b.bvh'"), skel, BvhImportOptions{});
+  REQUIRE(six.shape == plain.shape);
+  for (size_t i = 0; i < six.data.size(); ++i) CHECK(six.data[i] == Approx(plain.data[i]).margin(1e-9));
+  // Channels apply in the order listed: X then Y is Rx * Ry, Y then X is Ry * Rx.
+  for (const char* order : {"Xrotation Yrotation", "Yrotation Xrotation"}) {
+    const std::vector<Node> two = {{"A", -1, {0, 0, 0}, "", std::string("2 ") + order}, {"B", 0, {1, 0, 0}, "0 1 0", ""}};
+    const DoubleArray p = bvh_positions(parse_bvh(bvh_text(two, {{"90", "90"}}), "'order.bvh'"));
+    const Vec3 b(p.data[3], p.data[4], p.data[5]);
+    const Vec3 want = std::string(order) == "Xrotation Yrotation" ? Vec3(0, 1, 0) : Vec3(0, 0, -1);
+    CHECK((b - want).norm() < 1e-12);
+  }
+}
+
 TEST_CASE("BVH import reads CRLF files with three-digit exponents", "[bvh][rig]") {
   const auto& skel = Skeleton::t2m();
   const auto nodes = mixamo_like("", true);
