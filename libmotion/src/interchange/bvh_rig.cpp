@@ -185,6 +185,32 @@ char bvh_name_side(const std::string& name) {
   return side;
 }
 
+std::string bvh_name_role(const std::string& name) {
+  std::string stem;
+  for (const auto& w : bvh_name_words(name))
+    if (w != "l" && w != "r" && w != "left" && w != "right" && !std::isdigit(static_cast<unsigned char>(w[0]))) stem += w;
+  auto has = [&](std::initializer_list<const char*> words) {
+    for (const char* w : words)
+      if (stem.find(w) != std::string::npos) return true;
+    return false;
+  };
+  if (has({"toe", "forefoot"})) return "toe";
+  if (has({"foot", "ankle"})) return "ankle";
+  if (has({"shin", "knee", "calf", "lowerleg", "lowleg"})) return "knee";
+  if (has({"thigh", "upleg", "upperleg"})) return "hip";
+  if (has({"pelvis"}) || stem == "hips" || stem == "root" || (stem == "hip" && bvh_name_side(name) == 0)) return "pelvis";
+  if (has({"hip"})) return "hip";
+  if (has({"leg"})) return "knee";
+  if (has({"collar", "clavicle", "clav"})) return "collar";
+  if (has({"forearm", "elbow", "lowerarm", "lowarm"})) return "elbow";
+  if (has({"shldr", "shoulder", "upperarm", "uparm", "arm"})) return "shoulder";
+  if (has({"hand", "wrist"})) return "wrist";
+  if (has({"head"})) return "head";
+  if (has({"neck"})) return "neck";
+  if (has({"spine", "chest", "abdomen", "back", "torso"})) return "spine";
+  return "";
+}
+
 BvhRig find_bvh_rig(const Bvh& bvh, const Skeleton& skel) {
   const std::string what = bvh.source.empty() ? std::string("BVH") : bvh.source;
   auto fail = [&](const std::string& msg) -> void {
@@ -285,8 +311,12 @@ BvhRig find_bvh_rig(const Bvh& bvh, const Skeleton& skel) {
     if (a >= L.chain.size())
       fail(fmt::format("leg chain {}: no ankle (no joint below a quarter of the hip height)", r.path(L.chain)));
     L.ankle = L.chain[a];
+    // Several joints between hip and ankle (twist joints): one named as a knee wins.
+    bool named = false;
+    for (size_t k = i + 1; k < a; ++k) named |= bvh_name_role(r.name(L.chain[k])) == "knee";
     double best = 1e300;
     for (size_t k = i + 1; k < a; ++k) {
+      if (named && bvh_name_role(r.name(L.chain[k])) != "knee") continue;
       const double d = std::abs(h(L.chain[k]) - (h(L.hip) + h(L.ankle)) / 2);
       if (d < best) best = d, L.knee = L.chain[k];
     }
@@ -506,12 +536,17 @@ BvhRig find_bvh_rig(const Bvh& bvh, const Skeleton& skel) {
     if (c.size() < 3)
       fail(fmt::format("{} arm chain {}: {} joint(s), need a shoulder, an elbow and a wrist", s ? "right" : "left",
                        r.path(c), c.size()));
+    // Names break near ties: each of the three that reads right adds 5% of the arm's length.
+    double arm_length = 0;
+    for (double x : seg) arm_length += x;
     size_t best = 0;
     double best_score = -1e300;
     for (size_t k = 0; k + 2 < c.size(); ++k) {
       double rem = 0;
       for (size_t m = k + 2; m < c.size(); ++m) rem += seg[m];
-      const double score = seg[k] + seg[k + 1] - rem;
+      const int named = (bvh_name_role(r.name(c[k])) == "shoulder") + (bvh_name_role(r.name(c[k + 1])) == "elbow") +
+                        (bvh_name_role(r.name(c[k + 2])) == "wrist");
+      const double score = seg[k] + seg[k + 1] - rem + 0.05 * arm_length * named;
       if (score > best_score) best_score = score, best = k;
     }
     const int sh = c[best], el = c[best + 1], wr = c[best + 2];
@@ -561,6 +596,27 @@ BvhRig find_bvh_rig(const Bvh& bvh, const Skeleton& skel) {
                             src.a.offset.norm(), r.name(L.ankle), 100 * ratio);
       rig.joints[static_cast<size_t>(ours_leg[s][3])] = src;
     }
+  }
+
+  // What the names say about the joints found, for --show-map.
+  {
+    static const char* kRole[] = {"pelvis", "hip",   "hip",  "spine",  "knee",   "knee",     "spine",    "ankle",
+                                  "ankle",  "spine", "toe",  "toe",    "neck",   "collar",   "collar",   "head",
+                                  "shoulder", "shoulder", "elbow", "elbow", "wrist", "wrist"};
+    int agree = 0, said = 0;
+    std::vector<std::string> differ;
+    for (int j = 0; j < skel.n_joints && j < 22; ++j) {
+      const auto& src = rig.joints[static_cast<size_t>(j)];
+      if (src.synthesized || src.a.joint < 0) continue;
+      const std::string role = bvh_name_role(r.name(src.a.joint));
+      if (role.empty()) continue;
+      ++said;
+      if (role == kRole[j]) ++agree;
+      else differ.push_back(fmt::format("'{}' reads as a {} but is our {}", r.name(src.a.joint), role,
+                                        skel.joint_names[static_cast<size_t>(j)]));
+    }
+    rig.notes.push_back(fmt::format("names: {} of the {} joints whose names say a body part agree{}{}", agree, said,
+                                    differ.empty() ? "" : "; ", fmt::join(differ, "; ")));
   }
 
   // Every bone of ours must have a length, or the features are undefined.

@@ -128,6 +128,22 @@ TEST_CASE("BVH name words drop namespaces and split case, digits and separators"
   CHECK(bvh_name_side("Head") == 0);
 }
 
+TEST_CASE("BVH name roles read the common synonyms", "[bvh][rig]") {
+  const std::pair<const char*, const char*> cases[] = {
+      {"LeftUpLeg", "hip"},        {"lThigh", "hip"},         {"LeftHip", "hip"},          {"thigh.L", "hip"},
+      {"LeftLeg", "knee"},         {"lShin", "knee"},         {"RightKnee", "knee"},       {"calf_r", "knee"},
+      {"LeftFoot", "ankle"},       {"LeftAnkle", "ankle"},    {"mixamorig:LeftToeBase", "toe"},
+      {"LeftForeFoot", "toe"},     {"lCollar", "collar"},     {"clavicle_l", "collar"},    {"lShldr", "shoulder"},
+      {"LeftArm", "shoulder"},     {"LeftShoulder", "shoulder"}, {"upperarm_l", "shoulder"}, {"LeftForeArm", "elbow"},
+      {"LeftElbow", "elbow"},      {"lHand", "wrist"},        {"LeftWrist", "wrist"},      {"Hips", "pelvis"},
+      {"hip", "pelvis"},           {"Spine2", "spine"},       {"abdomen", "spine"},        {"Neck1", "neck"},
+      {"Head", "head"},            {"CS_BVH", ""},            {"lButtock", ""}};
+  for (const auto& [name, role] : cases) {
+    INFO(name);
+    CHECK(bvh_name_role(name) == role);
+  }
+}
+
 TEST_CASE("BVH import finds a Mixamo-like rig without toes and synthesizes them", "[bvh][rig]") {
   const auto& skel = Skeleton::t2m();
   const auto nodes = mixamo_like("", false);

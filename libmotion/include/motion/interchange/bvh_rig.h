@@ -63,7 +63,14 @@ DoubleArray bvh_rig_rest_positions(const Bvh& bvh, const BvhRig& rig);
 // digits, '_', '.', '-' and spaces, lower case. "mixamorig:LeftUpLeg" -> {left, up, leg},
 // "lShldr" -> {l, shldr}, "Hip.L" -> {hip, l}.
 std::vector<std::string> bvh_name_words(const std::string& name);
-// 'L', 'R', or 0 when the name says no side.
+// 'L', 'R', or 0 when the name says no side (or both).
 char bvh_name_side(const std::string& name);
+// The body part a joint's name reads as, by common synonyms, or "" when it says none:
+// "pelvis", "hip" (Thigh, UpLeg, Hip), "knee" (Shin, Leg, Knee, Calf), "ankle" (Foot, Ankle),
+// "toe" (Toe, ToeBase, ForeFoot), "spine" (Spine, Chest, Abdomen), "neck", "head",
+// "collar" (Collar, Clavicle), "shoulder" (Shldr, Arm, Shoulder, UpperArm),
+// "elbow" (ForeArm, Elbow, LowerArm), "wrist" (Hand, Wrist). Names are ambiguous
+// ("LeftShoulder" is a clavicle in CMU and Mixamo rigs), so this only breaks ties.
+std::string bvh_name_role(const std::string& name);
 
 }  // namespace motion
