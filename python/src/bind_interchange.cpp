@@ -87,9 +87,10 @@ void bind_interchange(py::module_& m) {
       },
       py::arg("path"), py::arg("preset") = "auto", py::arg("map_file") = "",
       py::arg("units") = "auto", py::arg("axis") = "auto", py::arg("fps") = 20.0,
-      R"(Another rig's BVH (CMU, Mixamo, ours, or a map file of 'our_joint = their_joint' lines) ->
-our joints [T, 22, 3] float32, metres, Y up, at `fps`, as motion-import. preset: auto, ours,
-mixamo, cmu; units: auto, m, cm, mm, in; axis: auto, y-up, z-up.)");
+      R"(Another rig's BVH -> our joints [T, 22, 3] float32, metres, Y up, at `fps`, as motion-import.
+preset: auto (find the body from the hierarchy and rest pose), or map by the names of ours, mixamo,
+cmu; map_file: lines 'our_joint = their_joint'; units: auto, m, cm, mm, in, cmu; axis: auto,
+y-up, z-up.)");
   m.def(
       "export_bvh",
       [](const py::handle& motion_in, const py::handle& path, double fps, const std::string& rest,

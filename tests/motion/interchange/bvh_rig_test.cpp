@@ -253,6 +253,36 @@ TEST_CASE("BVH import reads CRLF files with three-digit exponents", "[bvh][rig]"
   CHECK(at(j, 1, 0).x() == Approx(1.5e-9));
 }
 
+TEST_CASE("BVH import finds a rest pose that faces +X by its toes", "[bvh][rig]") {
+  const auto& skel = Skeleton::t2m();
+  auto nodes = mixamo_like("", true);
+  // Turn the rest pose +90 degrees about Y: forward +Z -> +X, left +X -> -Z. The names are
+  // swapped too, so that only the geometry can tell the sides.
+  auto turn = [](const Vec3& v) { return Vec3(v.z(), v.y(), -v.x()); };
+  for (auto& n : nodes) {
+    n.offset = turn(n.offset);
+    if (!n.end.empty()) {
+      std::istringstream in(n.end);
+      Vec3 e;
+      in >> e.x() >> e.y() >> e.z();
+      const Vec3 t = turn(e);
+      n.end = fmt::format("{} {} {}", t.x(), t.y(), t.z());
+    }
+    const auto l = n.name.find("Left"), r = n.name.find("Right");
+    if (l != std::string::npos) n.name.replace(l, 4, "Right");
+    else if (r != std::string::npos) n.name.replace(r, 5, "Left");
+  }
+  BvhImportReport rep;
+  const DoubleArray j =
+      import_bvh(parse_bvh(bvh_text(nodes, still_frames(nodes, 2, "0 97 0")), "'plus_x.bvh'"), skel, BvhImportOptions{}, &rep);
+  const std::string notes = fmt::format("{}", fmt::join(rep.notes, "\n"));
+  CHECK_THAT(notes, Catch::Contains("up +Y, forward +X") && Catch::Contains("the toes point forward") &&
+                        Catch::Contains("warning: the names put the left leg on the other side"));
+  CHECK(mapped(rep, "left_hip <- RightUpLeg"));  // the joint on the body's left, whatever its name
+  CHECK(mapped(rep, "left_wrist <- RightHand"));
+  CHECK(at(j, 0, 1).z() < 0);  // left of a body facing +X is -Z
+}
+
 TEST_CASE("BVH import finds a rig authored Z up", "[bvh][rig]") {
   const auto& skel = Skeleton::t2m();
   auto nodes = mixamo_like("", true);
@@ -378,6 +408,27 @@ Vec3 facing(const DoubleArray& j, int64_t t) {
 }
 
 }  // namespace
+
+TEST_CASE("BVH import finds the same body in the real files with the names removed", "[bvh][rig][golden]") {
+  const auto& skel = Skeleton::t2m();
+  const std::string dir = bipo_test::data_path("bvh");
+  for (const char* name : {"cmu_01_01_cgspeed.bvh", "cmu_03_03_daz_poser_rig.bvh", "cmu_10_01_3dsmax_rig_crlf.bvh",
+                           "pybvh_test3_zup_inches_fingers.bvh"}) {
+    INFO(name);
+    const Bvh bvh = read_bvh(dir + "/" + name);
+    Bvh anon = bvh;
+    for (size_t i = 0; i < anon.joints.size(); ++i) anon.joints[i].name = "j" + std::to_string(i);
+    BvhImportReport rep, rep_anon;
+    const DoubleArray a = import_bvh(bvh, skel, BvhImportOptions{}, &rep);
+    const DoubleArray b = import_bvh(anon, skel, BvhImportOptions{}, &rep_anon);
+    CHECK(rep_anon.units == rep.units);
+    CHECK(rep_anon.axis == rep.axis);
+    REQUIRE(a.shape == b.shape);
+    double worst = 0;
+    for (size_t i = 0; i < a.data.size(); ++i) worst = std::max(worst, std::abs(a.data[i] - b.data[i]));
+    CHECK(worst < 1e-12);
+  }
+}
 
 TEST_CASE("BVH import reads every real capture file with no flags", "[bvh][rig][golden]") {
   const auto& skel = Skeleton::t2m();
