@@ -249,8 +249,10 @@ void bvh_pose(const Bvh& bvh, int64_t t, std::vector<Mat3>& g, std::vector<Vec3>
     for (size_t c = 0; c < b.channels.size(); ++c) {
       const std::string& name = b.channels[c];
       const double v = row[b.channel_start + static_cast<int>(c)];
-      if (is_position(name)) tr[name[0] - 'X'] = v;
-      else r = r * axis_rot(name[0], v);
+      if (is_position(name))
+        tr[name[0] - 'X'] = v;
+      else
+        r = r * axis_rot(name[0], v);
     }
     if (b.parent < 0) {
       g[j] = r;
@@ -272,7 +274,8 @@ DoubleArray bvh_positions(const Bvh& bvh) {
   for (int64_t t = 0; t < nt; ++t) {
     bvh_pose(bvh, t, g, p);
     for (int64_t j = 0; j < nj; ++j)
-      for (int k = 0; k < 3; ++k) out.data[static_cast<size_t>((t * nj + j) * 3 + k)] = p[static_cast<size_t>(j)][k];
+      for (int k = 0; k < 3; ++k)
+        out.data[static_cast<size_t>((t * nj + j) * 3 + k)] = p[static_cast<size_t>(j)][k];
   }
   return out;
 }
@@ -447,7 +450,8 @@ struct Units {
   const char* name;
   double scale;  // file units -> metres
 };
-constexpr Units kUnits[] = {{"m", 1.0}, {"cm", 0.01}, {"mm", 0.001}, {"in", 0.0254}, {"cmu", 0.0254 / 0.45}};
+constexpr Units kUnits[] = {
+    {"m", 1.0}, {"cm", 0.01}, {"mm", 0.001}, {"in", 0.0254}, {"cmu", 0.0254 / 0.45}};
 
 Vec3 joint_at(const DoubleArray& a, int64_t t, int j) {
   const double* p = a.ptr() + (t * a.dim(1) + j) * 3;
@@ -483,8 +487,9 @@ DoubleArray import_bvh(const Bvh& bvh, const Skeleton& skel, const BvhImportOpti
     int k = 0;
     mean_up.cwiseAbs().maxCoeff(&k);
     up[k] = mean_up[k] < 0 ? -1 : 1;
-    notes.push_back(fmt::format("up axis {}{} from the pelvis -> head direction in the data{}", up[k] < 0 ? "-" : "+",
-                                "XYZ"[k], up.dot(rig.rest_up) < 0.5 ? " (the rest pose is authored otherwise)" : ""));
+    notes.push_back(fmt::format(
+        "up axis {}{} from the pelvis -> head direction in the data{}", up[k] < 0 ? "-" : "+",
+        "XYZ"[k], up.dot(rig.rest_up) < 0.5 ? " (the rest pose is authored otherwise)" : ""));
   } else if (opt.axis == "y-up") {
     up = Vec3::UnitY();
   } else if (opt.axis == "z-up") {
@@ -501,17 +506,23 @@ DoubleArray import_bvh(const Bvh& bvh, const Skeleton& skel, const BvhImportOpti
   // The rotation that takes `up` to +Y: Z up is -90 degrees about X, (x, y, z) -> (x, z, -y),
   // the inverse of motion-export --axis z-up.
   Mat3 to_y = Mat3::Identity();
-  if (axis == "z-up") to_y = axis_rot('X', -90.0);
-  else if (axis == "-z-up") to_y = axis_rot('X', 90.0);
-  else if (axis == "x-up") to_y = axis_rot('Z', 90.0);
-  else if (axis == "-x-up") to_y = axis_rot('Z', -90.0);
-  else if (axis == "-y-up") to_y = axis_rot('X', 180.0);
+  if (axis == "z-up")
+    to_y = axis_rot('X', -90.0);
+  else if (axis == "-z-up")
+    to_y = axis_rot('X', 90.0);
+  else if (axis == "x-up")
+    to_y = axis_rot('Z', 90.0);
+  else if (axis == "-x-up")
+    to_y = axis_rot('Z', -90.0);
+  else if (axis == "-y-up")
+    to_y = axis_rot('X', 180.0);
 
   // Units: the candidate that makes the rest pose's head height about 1.5 m (our head joint on
   // an adult) and the root's median height above the lowest joint in the data about 0.9 m.
   const DoubleArray rest = bvh_rig_rest_positions(bvh, rig);
   double rest_low = 1e300;
-  for (int j = 0; j < nj; ++j) rest_low = std::min(rest_low, joint_at(rest, 0, j).dot(rig.rest_up) / 1.0);
+  for (int j = 0; j < nj; ++j)
+    rest_low = std::min(rest_low, joint_at(rest, 0, j).dot(rig.rest_up) / 1.0);
   const double rest_height = joint_at(rest, 0, head).dot(rig.rest_up) - rest_low;
   std::vector<double> root_h(static_cast<size_t>(nt));
   for (int64_t t = 0; t < nt; ++t) {
@@ -525,26 +536,31 @@ DoubleArray import_bvh(const Bvh& bvh, const Skeleton& skel, const BvhImportOpti
   std::string units = opt.units;
   if (opt.units == "auto") {
     if (!(rest_height > 0) || !(data_height > 0))
-      throw Error(fmt::format("{}: cannot tell the units: the head is {} file units above the feet in the rest pose "
-                              "and the root {} above the lowest joint in the data; give --units m|cm|mm|in|cmu",
-                              what, rest_height, data_height));
+      throw Error(fmt::format(
+          "{}: cannot tell the units: the head is {} file units above the feet in the rest pose "
+          "and the root {} above the lowest joint in the data; give --units m|cm|mm|in|cmu",
+          what, rest_height, data_height));
     double best = 1e300;
     for (const auto& u : kUnits) {
-      const double score = std::abs(std::log(u.scale * rest_height / 1.5)) + 0.5 * std::abs(std::log(u.scale * data_height / 0.9));
+      const double score = std::abs(std::log(u.scale * rest_height / 1.5)) +
+                           0.5 * std::abs(std::log(u.scale * data_height / 0.9));
       if (score < best) best = score, scale = u.scale, units = u.name;
     }
     if (best > 1.0)
-      throw Error(fmt::format("{}: cannot tell the units: a head height of {:.4g} file units in the rest pose and a "
-                              "root height of {:.4g} in the data fit no human in m, cm, mm, in or cmu; give --units",
-                              what, rest_height, data_height));
-    notes.push_back(fmt::format("units {} (x{:.6g} m): the rest pose's head is {:.4g} units ({:.2f} m) above the feet, "
-                                "the root {:.4g} units ({:.2f} m) above the lowest joint in the data (median)",
-                                units, scale, rest_height, rest_height * scale, data_height, data_height * scale));
+      throw Error(fmt::format(
+          "{}: cannot tell the units: a head height of {:.4g} file units in the rest pose and a "
+          "root height of {:.4g} in the data fit no human in m, cm, mm, in or cmu; give --units",
+          what, rest_height, data_height));
+    notes.push_back(fmt::format(
+        "units {} (x{:.6g} m): the rest pose's head is {:.4g} units ({:.2f} m) above the feet, "
+        "the root {:.4g} units ({:.2f} m) above the lowest joint in the data (median)",
+        units, scale, rest_height, rest_height * scale, data_height, data_height * scale));
   } else {
     for (const auto& u : kUnits)
       if (opt.units == u.name) scale = u.scale;
     if (scale == 0)
-      throw Error(fmt::format("{}: unknown units '{}' (expected auto, m, cm, mm, in, cmu)", what, opt.units));
+      throw Error(fmt::format("{}: unknown units '{}' (expected auto, m, cm, mm, in, cmu)", what,
+                              opt.units));
   }
   for (int64_t i = 0; i < nt * nj; ++i) {
     double* p = pos.ptr() + i * 3;
@@ -562,7 +578,8 @@ DoubleArray import_bvh(const Bvh& bvh, const Skeleton& skel, const BvhImportOpti
     report->source_fps = src_fps;
     report->mapped.clear();
     for (int j = 0; j < nj; ++j)
-      report->mapped.push_back(fmt::format("{} <- {}", skel.joint_names[static_cast<size_t>(j)], rig.joints[static_cast<size_t>(j)].how));
+      report->mapped.push_back(fmt::format("{} <- {}", skel.joint_names[static_cast<size_t>(j)],
+                                           rig.joints[static_cast<size_t>(j)].how));
     report->notes = notes;
   }
   return resample_positions(pos, src_fps, opt.fps);

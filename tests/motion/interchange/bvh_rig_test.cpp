@@ -1,11 +1,11 @@
 #include "motion/interchange/bvh_rig.h"
 
-#include <catch2/catch.hpp>
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <catch2/catch.hpp>
 #include <cmath>
 #include <functional>
 #include <sstream>
@@ -28,23 +28,27 @@ struct Node {
   std::string channels = "3 Zrotation Xrotation Yrotation";
 };
 
-std::string bvh_text(const std::vector<Node>& nodes, const std::vector<std::vector<std::string>>& frames,
+std::string bvh_text(const std::vector<Node>& nodes,
+                     const std::vector<std::vector<std::string>>& frames,
                      const std::string& eol = "\n", const std::string& frame_time = "0.05") {
   std::string out = "HIERARCHY" + eol;
   std::function<void(int, int)> emit = [&](int j, int depth) {
     const std::string ind(static_cast<size_t>(depth), '\t');
     const Node& n = nodes[static_cast<size_t>(j)];
     out += ind + (n.parent < 0 ? "ROOT " : "JOINT ") + n.name + eol + ind + "{" + eol;
-    out += ind + "\tOFFSET " + std::to_string(n.offset.x()) + " " + std::to_string(n.offset.y()) + " " +
-           std::to_string(n.offset.z()) + eol;
+    out += ind + "\tOFFSET " + std::to_string(n.offset.x()) + " " + std::to_string(n.offset.y()) +
+           " " + std::to_string(n.offset.z()) + eol;
     if (!n.channels.empty()) out += ind + "\tCHANNELS " + n.channels + eol;
     for (size_t c = 0; c < nodes.size(); ++c)
       if (nodes[c].parent == j) emit(static_cast<int>(c), depth + 1);
-    if (!n.end.empty()) out += ind + "\tEnd Site" + eol + ind + "\t{" + eol + ind + "\t\tOFFSET " + n.end + eol + ind + "\t}" + eol;
+    if (!n.end.empty())
+      out += ind + "\tEnd Site" + eol + ind + "\t{" + eol + ind + "\t\tOFFSET " + n.end + eol +
+             ind + "\t}" + eol;
     out += ind + "}" + eol;
   };
   emit(0, 0);
-  out += "MOTION" + eol + "Frames: " + std::to_string(frames.size()) + eol + "Frame Time: " + frame_time + eol;
+  out += "MOTION" + eol + "Frames: " + std::to_string(frames.size()) + eol +
+         "Frame Time: " + frame_time + eol;
   for (const auto& f : frames) {
     for (size_t i = 0; i < f.size(); ++i) out += (i ? " " : "") + f[i];
     out += eol;
@@ -59,7 +63,8 @@ int channel_count(const std::vector<Node>& nodes) {
 }
 
 // `n_frames` frames of zeros, with the root position (when it has one) at `root`.
-std::vector<std::vector<std::string>> still_frames(const std::vector<Node>& nodes, int n_frames, const std::string& root) {
+std::vector<std::vector<std::string>> still_frames(const std::vector<Node>& nodes, int n_frames,
+                                                   const std::string& root) {
   std::vector<std::vector<std::string>> frames;
   for (int t = 0; t < n_frames; ++t) {
     std::vector<std::string> f(static_cast<size_t>(channel_count(nodes)), "0");
@@ -76,7 +81,11 @@ std::vector<std::vector<std::string>> still_frames(const std::vector<Node>& node
 // the foot's End Site points straight down, so the toe must be synthesized.
 std::vector<Node> mixamo_like(const std::string& ns, bool toes) {
   std::vector<Node> n = {
-      {ns + "Hips", -1, {0, 0, 0}, "", "6 Xposition Yposition Zposition Zrotation Xrotation Yrotation"},
+      {ns + "Hips",
+       -1,
+       {0, 0, 0},
+       "",
+       "6 Xposition Yposition Zposition Zrotation Xrotation Yrotation"},
       {ns + "Spine", 0, {0, 10, 0}, ""},
       {ns + "Spine1", 1, {0, 12, 0}, ""},
       {ns + "Spine2", 2, {0, 12, 0}, ""},
@@ -89,7 +98,8 @@ std::vector<Node> mixamo_like(const std::string& ns, bool toes) {
     n.push_back({ns + side + "Shoulder", 3, {5.0 * s, 8, 0}, ""});
     n.push_back({ns + side + "Arm", base, {12.0 * s, 0, 0}, ""});
     n.push_back({ns + side + "ForeArm", base + 1, {27.0 * s, 0, 0}, ""});
-    n.push_back({ns + side + "Hand", base + 2, {25.0 * s, 0, 0}, std::to_string(15.0 * s) + " 0 0"});
+    n.push_back(
+        {ns + side + "Hand", base + 2, {25.0 * s, 0, 0}, std::to_string(15.0 * s) + " 0 0"});
   }
   for (int s : {1, -1}) {
     const std::string side = s > 0 ? "Left" : "Right";
@@ -129,15 +139,36 @@ TEST_CASE("BVH name words drop namespaces and split case, digits and separators"
 }
 
 TEST_CASE("BVH name roles read the common synonyms", "[bvh][rig]") {
-  const std::pair<const char*, const char*> cases[] = {
-      {"LeftUpLeg", "hip"},        {"lThigh", "hip"},         {"LeftHip", "hip"},          {"thigh.L", "hip"},
-      {"LeftLeg", "knee"},         {"lShin", "knee"},         {"RightKnee", "knee"},       {"calf_r", "knee"},
-      {"LeftFoot", "ankle"},       {"LeftAnkle", "ankle"},    {"mixamorig:LeftToeBase", "toe"},
-      {"LeftForeFoot", "toe"},     {"lCollar", "collar"},     {"clavicle_l", "collar"},    {"lShldr", "shoulder"},
-      {"LeftArm", "shoulder"},     {"LeftShoulder", "shoulder"}, {"upperarm_l", "shoulder"}, {"LeftForeArm", "elbow"},
-      {"LeftElbow", "elbow"},      {"lHand", "wrist"},        {"LeftWrist", "wrist"},      {"Hips", "pelvis"},
-      {"hip", "pelvis"},           {"Spine2", "spine"},       {"abdomen", "spine"},        {"Neck1", "neck"},
-      {"Head", "head"},            {"CS_BVH", ""},            {"lButtock", ""}};
+  const std::pair<const char*, const char*> cases[] = {{"LeftUpLeg", "hip"},
+                                                       {"lThigh", "hip"},
+                                                       {"LeftHip", "hip"},
+                                                       {"thigh.L", "hip"},
+                                                       {"LeftLeg", "knee"},
+                                                       {"lShin", "knee"},
+                                                       {"RightKnee", "knee"},
+                                                       {"calf_r", "knee"},
+                                                       {"LeftFoot", "ankle"},
+                                                       {"LeftAnkle", "ankle"},
+                                                       {"mixamorig:LeftToeBase", "toe"},
+                                                       {"LeftForeFoot", "toe"},
+                                                       {"lCollar", "collar"},
+                                                       {"clavicle_l", "collar"},
+                                                       {"lShldr", "shoulder"},
+                                                       {"LeftArm", "shoulder"},
+                                                       {"LeftShoulder", "shoulder"},
+                                                       {"upperarm_l", "shoulder"},
+                                                       {"LeftForeArm", "elbow"},
+                                                       {"LeftElbow", "elbow"},
+                                                       {"lHand", "wrist"},
+                                                       {"LeftWrist", "wrist"},
+                                                       {"Hips", "pelvis"},
+                                                       {"hip", "pelvis"},
+                                                       {"Spine2", "spine"},
+                                                       {"abdomen", "spine"},
+                                                       {"Neck1", "neck"},
+                                                       {"Head", "head"},
+                                                       {"CS_BVH", ""},
+                                                       {"lButtock", ""}};
   for (const auto& [name, role] : cases) {
     INFO(name);
     CHECK(bvh_name_role(name) == role);
@@ -180,7 +211,8 @@ TEST_CASE("BVH import reads mixamorig: names and the toes from the hierarchy", "
   CHECK(mapped(rep, "left_foot <- mixamorig:LeftToeBase"));
   CHECK(mapped(rep, "right_wrist <- mixamorig:RightHand"));
   CHECK(mapped(rep, "head <- mixamorig:Head"));
-  CHECK_THAT(fmt::format("{}", fmt::join(rep.notes, "\n")), Catch::Contains("the toes point forward"));
+  CHECK_THAT(fmt::format("{}", fmt::join(rep.notes, "\n")),
+             Catch::Contains("the toes point forward"));
   // The name presets still work on the same file.
   BvhImportOptions by_name;
   by_name.preset = "mixamo";
@@ -202,12 +234,14 @@ TEST_CASE("BVH import takes a rotation-only root from its OFFSET", "[bvh][rig]")
   CHECK(at(j, 1, 10).y() == Approx(0.97 - 0.05 - 0.84 - 0.06).margin(1e-9));
 }
 
-TEST_CASE("BVH import counts a root height held in both OFFSET and position channels once", "[bvh][rig]") {
+TEST_CASE("BVH import counts a root height held in both OFFSET and position channels once",
+          "[bvh][rig]") {
   const auto& skel = Skeleton::t2m();
   auto nodes = mixamo_like("", true);
   nodes[0].offset = Vec3(0, 97, 0);  // as the 3ds Max export: OFFSET and channels both absolute
-  const DoubleArray j = import_bvh(parse_bvh(bvh_text(nodes, still_frames(nodes, 2, "0 97 0")), "'both.bvh'"), skel,
-                                   BvhImportOptions{});
+  const DoubleArray j =
+      import_bvh(parse_bvh(bvh_text(nodes, still_frames(nodes, 2, "0 97 0")), "'both.bvh'"), skel,
+                 BvhImportOptions{});
   CHECK(at(j, 0, 0).y() == Approx(0.97));
 }
 
@@ -215,8 +249,9 @@ TEST_CASE("BVH position channels on any joint and rotation orders per joint", "[
   const auto& skel = Skeleton::t2m();
   // Position channels on every joint, holding the joint's OFFSET: the same body as without.
   auto nodes = mixamo_like("", true);
-  const DoubleArray plain = import_bvh(parse_bvh(bvh_text(nodes, still_frames(nodes, 2, "0 97 0")), "'a.bvh'"), skel,
-                                       BvhImportOptions{});
+  const DoubleArray plain =
+      import_bvh(parse_bvh(bvh_text(nodes, still_frames(nodes, 2, "0 97 0")), "'a.bvh'"), skel,
+                 BvhImportOptions{});
   std::vector<std::string> frame;
   for (auto& n : nodes) {
     const Vec3 p = n.parent < 0 ? Vec3(0, 97, 0) : n.offset;
@@ -224,12 +259,15 @@ TEST_CASE("BVH position channels on any joint and rotation orders per joint", "[
     for (int k = 0; k < 3; ++k) frame.push_back("0");
     n.channels = "6 Xposition Yposition Zposition Yrotation Xrotation Zrotation";
   }
-  const DoubleArray six = import_bvh(parse_bvh(bvh_text(nodes, {frame, frame}), "'b.bvh'"), skel, BvhImportOptions{});
+  const DoubleArray six =
+      import_bvh(parse_bvh(bvh_text(nodes, {frame, frame}), "'b.bvh'"), skel, BvhImportOptions{});
   REQUIRE(six.shape == plain.shape);
-  for (size_t i = 0; i < six.data.size(); ++i) CHECK(six.data[i] == Approx(plain.data[i]).margin(1e-9));
+  for (size_t i = 0; i < six.data.size(); ++i)
+    CHECK(six.data[i] == Approx(plain.data[i]).margin(1e-9));
   // Channels apply in the order listed: X then Y is Rx * Ry, Y then X is Ry * Rx.
   for (const char* order : {"Xrotation Yrotation", "Yrotation Xrotation"}) {
-    const std::vector<Node> two = {{"A", -1, {0, 0, 0}, "", std::string("2 ") + order}, {"B", 0, {1, 0, 0}, "0 1 0", ""}};
+    const std::vector<Node> two = {{"A", -1, {0, 0, 0}, "", std::string("2 ") + order},
+                                   {"B", 0, {1, 0, 0}, "0 1 0", ""}};
     const DoubleArray p = bvh_positions(parse_bvh(bvh_text(two, {{"90", "90"}}), "'order.bvh'"));
     const Vec3 b(p.data[3], p.data[4], p.data[5]);
     const Vec3 want = std::string(order) == "Xrotation Yrotation" ? Vec3(0, 1, 0) : Vec3(0, 0, -1);
@@ -269,14 +307,18 @@ TEST_CASE("BVH import finds a rest pose that faces +X by its toes", "[bvh][rig]"
       n.end = fmt::format("{} {} {}", t.x(), t.y(), t.z());
     }
     const auto l = n.name.find("Left"), r = n.name.find("Right");
-    if (l != std::string::npos) n.name.replace(l, 4, "Right");
-    else if (r != std::string::npos) n.name.replace(r, 5, "Left");
+    if (l != std::string::npos)
+      n.name.replace(l, 4, "Right");
+    else if (r != std::string::npos)
+      n.name.replace(r, 5, "Left");
   }
   BvhImportReport rep;
   const DoubleArray j =
-      import_bvh(parse_bvh(bvh_text(nodes, still_frames(nodes, 2, "0 97 0")), "'plus_x.bvh'"), skel, BvhImportOptions{}, &rep);
+      import_bvh(parse_bvh(bvh_text(nodes, still_frames(nodes, 2, "0 97 0")), "'plus_x.bvh'"), skel,
+                 BvhImportOptions{}, &rep);
   const std::string notes = fmt::format("{}", fmt::join(rep.notes, "\n"));
-  CHECK_THAT(notes, Catch::Contains("up +Y, forward +X") && Catch::Contains("the toes point forward") &&
+  CHECK_THAT(notes, Catch::Contains("up +Y, forward +X") &&
+                        Catch::Contains("the toes point forward") &&
                         Catch::Contains("warning: the names put the left leg on the other side"));
   CHECK(mapped(rep, "left_hip <- RightUpLeg"));  // the joint on the body's left, whatever its name
   CHECK(mapped(rep, "left_wrist <- RightHand"));
@@ -347,7 +389,8 @@ TEST_CASE("BVH import handles zero-length bones and extra joints (CMU style)", "
   CHECK(rep.mapped[13].rfind("left_collar <- synthesized: halfway Spine1 > LeftArm", 0) == 0);
   CHECK(rep.mapped[3].rfind("spine1 <- synthesized", 0) == 0);
   // Every bone of ours has a length, so the features are defined.
-  for (int b = 1; b < 22; ++b) CHECK((at(j, 0, b) - at(j, 0, skel.parents[static_cast<size_t>(b)])).norm() > 0.02);
+  for (int b = 1; b < 22; ++b)
+    CHECK((at(j, 0, b) - at(j, 0, skel.parents[static_cast<size_t>(b)])).norm() > 0.02);
   CHECK_NOTHROW(extract_features(j));
 }
 
@@ -370,27 +413,32 @@ TEST_CASE("BVH import says which chain is missing", "[bvh][rig]") {
                         Catch::Contains("Hips > Spine > Spine1 > Spine2 > Neck > Head"));
   // One leg only.
   const std::vector<Node> one_leg(nodes.begin(), nodes.begin() + 18);
-  CHECK_THROWS_WITH(import_bvh(parse_bvh(bvh_text(one_leg, still_frames(one_leg, 2, "0 97 0")), "'one_leg.bvh'"), skel,
-                               BvhImportOptions{}),
-                    Catch::Contains("'one_leg.bvh': cannot find the body: no legs") &&
-                        Catch::Contains("'Hips' higher up has only two big branches, Spine and LeftUpLeg: is a leg missing?"));
+  CHECK_THROWS_WITH(
+      import_bvh(parse_bvh(bvh_text(one_leg, still_frames(one_leg, 2, "0 97 0")), "'one_leg.bvh'"),
+                 skel, BvhImportOptions{}),
+      Catch::Contains("'one_leg.bvh': cannot find the body: no legs") &&
+          Catch::Contains("'Hips' higher up has only two big branches, Spine and LeftUpLeg: is a "
+                          "leg missing?"));
   // A leg without a knee.
   auto stiff = mixamo_like("", true);
   stiff[14].offset = Vec3(9, -47, 0);  // LeftUpLeg ends at the knee's height
   stiff[15].offset = Vec3(0, -42, 0);
   stiff[15].name = "LeftShin";
   stiff[16].offset = Vec3(0, 0, 0.5);  // the "foot" barely moves: LeftShin is the ankle
-  CHECK_THROWS_WITH(import_bvh(parse_bvh(bvh_text(stiff, still_frames(stiff, 2, "0 97 0")), "'stiff.bvh'"), skel,
-                               BvhImportOptions{}),
-                    Catch::Contains("'stiff.bvh': cannot find the body: leg chain LeftUpLeg > LeftShin") &&
-                        Catch::Contains("no knee"));
+  CHECK_THROWS_WITH(
+      import_bvh(parse_bvh(bvh_text(stiff, still_frames(stiff, 2, "0 97 0")), "'stiff.bvh'"), skel,
+                 BvhImportOptions{}),
+      Catch::Contains("'stiff.bvh': cannot find the body: leg chain LeftUpLeg > LeftShin") &&
+          Catch::Contains("no knee"));
   // One joint only.
   const Bvh one = parse_bvh(
-      "HIERARCHY\nROOT Hips\n{\n OFFSET 0 0 0\n CHANNELS 3 Xposition Yposition Zposition\n End Site\n {\n  OFFSET 0 1 0\n "
+      "HIERARCHY\nROOT Hips\n{\n OFFSET 0 0 0\n CHANNELS 3 Xposition Yposition Zposition\n End "
+      "Site\n {\n  OFFSET 0 1 0\n "
       "}\n}\nMOTION\nFrames: 1\nFrame Time: 0.05\n0 0 0\n",
       "'one.bvh'");
-  CHECK_THROWS_WITH(import_bvh(one, skel, BvhImportOptions{}),
-                    Catch::Contains("'one.bvh': cannot find the body: no joint has the two legs and the spine"));
+  CHECK_THROWS_WITH(
+      import_bvh(one, skel, BvhImportOptions{}),
+      Catch::Contains("'one.bvh': cannot find the body: no joint has the two legs and the spine"));
 }
 
 namespace {
@@ -409,11 +457,12 @@ Vec3 facing(const DoubleArray& j, int64_t t) {
 
 }  // namespace
 
-TEST_CASE("BVH import finds the same body in the real files with the names removed", "[bvh][rig][golden]") {
+TEST_CASE("BVH import finds the same body in the real files with the names removed",
+          "[bvh][rig][golden]") {
   const auto& skel = Skeleton::t2m();
   const std::string dir = bipo_test::data_path("bvh");
-  for (const char* name : {"cmu_01_01_cgspeed.bvh", "cmu_03_03_daz_poser_rig.bvh", "cmu_10_01_3dsmax_rig_crlf.bvh",
-                           "pybvh_test3_zup_inches_fingers.bvh"}) {
+  for (const char* name : {"cmu_01_01_cgspeed.bvh", "cmu_03_03_daz_poser_rig.bvh",
+                           "cmu_10_01_3dsmax_rig_crlf.bvh", "pybvh_test3_zup_inches_fingers.bvh"}) {
     INFO(name);
     const Bvh bvh = read_bvh(dir + "/" + name);
     Bvh anon = bvh;
@@ -425,7 +474,8 @@ TEST_CASE("BVH import finds the same body in the real files with the names remov
     CHECK(rep_anon.axis == rep.axis);
     REQUIRE(a.shape == b.shape);
     double worst = 0;
-    for (size_t i = 0; i < a.data.size(); ++i) worst = std::max(worst, std::abs(a.data[i] - b.data[i]));
+    for (size_t i = 0; i < a.data.size(); ++i)
+      worst = std::max(worst, std::abs(a.data[i] - b.data[i]));
     CHECK(worst < 1e-12);
   }
 }
@@ -442,7 +492,8 @@ TEST_CASE("BVH import reads every real capture file with no flags", "[bvh][rig][
     const Bvh bvh = read_bvh(dir + "/" + f.name);
     BvhImportReport rep;
     const DoubleArray j = import_bvh(bvh, skel, BvhImportOptions{}, &rep);
-    INFO(fmt::format("{}", fmt::join(rep.mapped, "\n")) + "\n" + fmt::format("{}", fmt::join(rep.notes, "\n")));
+    INFO(fmt::format("{}", fmt::join(rep.mapped, "\n")) + "\n" +
+         fmt::format("{}", fmt::join(rep.notes, "\n")));
     CHECK(rep.units == f.units);
     CHECK(rep.axis == f.axis);
     // Frames: the clip's duration at 20 fps.
@@ -456,7 +507,8 @@ TEST_CASE("BVH import reads every real capture file with no flags", "[bvh][rig][
       double low = 1e300;
       for (int b = 0; b < 22; ++b) low = std::min(low, at(j, t, b).y());
       head.push_back(at(j, t, 15).y() - low);
-      floor.push_back(std::min({at(j, t, 7).y(), at(j, t, 8).y(), at(j, t, 10).y(), at(j, t, 11).y()}));
+      floor.push_back(
+          std::min({at(j, t, 7).y(), at(j, t, 8).y(), at(j, t, 10).y(), at(j, t, 11).y()}));
       // The left foot is on the body's left: left = up x forward.
       const Vec3 left = Vec3::UnitY().cross(facing(j, t));
       left_ok.push_back((at(j, t, 10) - at(j, t, 11)).dot(left) > 0 ? 1.0 : 0.0);
@@ -504,7 +556,8 @@ TEST_CASE("BVH import reads every real capture file with no flags", "[bvh][rig][
       sy += u.z() * v.x() - u.x() * v.z();
       sc += u.x() * v.x() + u.z() * v.z();
     }
-    const Eigen::Matrix3d turn = Eigen::AngleAxisd(std::atan2(sy, sc), Vec3::UnitY()).toRotationMatrix();
+    const Eigen::Matrix3d turn =
+        Eigen::AngleAxisd(std::atan2(sy, sc), Vec3::UnitY()).toRotationMatrix();
     // The features' heading is integrated from per-frame angular velocities, and where the
     // heading passes 180 degrees from frame 0's (01_01 turns around at frame 231) one step of
     // it loses 0.44 degrees, which stays for the frames after. So: under a degree everywhere,

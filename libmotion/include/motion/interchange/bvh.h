@@ -24,7 +24,7 @@ struct BvhJoint {
 };
 
 struct Bvh {
-  std::string source;        // names the file in errors ("'a.bvh'"); set by parse_bvh
+  std::string source;  // names the file in errors ("'a.bvh'"); set by parse_bvh
   std::vector<BvhJoint> joints;
   double frame_time = 0.05;  // seconds
   DoubleArray frames;        // [T, n_channels], rotations in degrees

@@ -41,7 +41,7 @@ struct BvhRig {
   std::string method;                  // "hierarchy", "preset mixamo", "map file 'x.txt'"
   Eigen::Vector3d rest_up = Eigen::Vector3d::UnitY();       // unit, in the rest pose's frame
   Eigen::Vector3d rest_forward = Eigen::Vector3d::UnitZ();  // unit, perpendicular to rest_up
-  std::vector<std::string> notes;      // why: axes, left/right evidence, synthesized joints
+  std::vector<std::string> notes;  // why: axes, left/right evidence, synthesized joints
 };
 
 // Finds the body of the t2m skeleton in `bvh` from the hierarchy and rest pose (see the top of
