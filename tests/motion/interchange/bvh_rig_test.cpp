@@ -8,6 +8,7 @@
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <functional>
+#include <random>
 #include <sstream>
 
 #include "motion/core/error.h"
@@ -573,4 +574,46 @@ TEST_CASE("BVH import reads every real capture file with no flags", "[bvh][rig][
     CHECK(worst < 0.0175);
     CHECK(off <= nt / 5);
   }
+}
+
+TEST_CASE("BVH import of damaged rigs finds a body or says why, never anything else", "[bvh][rig]") {
+  const auto& skel = Skeleton::t2m();
+  std::mt19937 rng(7);
+  int found = 0, refused = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    auto nodes = mixamo_like(trial % 2 ? "mixamorig:" : "", trial % 3 != 0);
+    // Drop a random joint's subtree, zero or stretch some offsets.
+    std::uniform_int_distribution<size_t> pick(1, nodes.size() - 1);
+    std::vector<bool> gone(nodes.size(), false);
+    if (trial % 4 != 0) gone[pick(rng)] = true;
+    for (size_t i = 1; i < nodes.size(); ++i) gone[i] = gone[i] || gone[static_cast<size_t>(nodes[i].parent)];
+    for (int k = 0; k < trial % 5; ++k) {
+      const size_t i = pick(rng);
+      nodes[i].offset *= std::uniform_real_distribution<double>(0.0, 3.0)(rng);
+    }
+    std::vector<Node> kept;
+    std::vector<int> remap(nodes.size(), -1);
+    for (size_t i = 0; i < nodes.size(); ++i) {
+      if (gone[i]) continue;
+      Node x = nodes[i];
+      x.parent = x.parent < 0 ? -1 : remap[static_cast<size_t>(x.parent)];
+      remap[i] = static_cast<int>(kept.size());
+      kept.push_back(x);
+    }
+    auto frames = still_frames(kept, 3, "0 97 0");
+    std::uniform_real_distribution<double> angle(-90, 90);
+    for (auto& f : frames)
+      for (size_t c = 3; c < f.size(); ++c) f[c] = std::to_string(angle(rng) * (trial % 7 == 0));
+    const Bvh bvh = parse_bvh(bvh_text(kept, frames), "'damaged.bvh'");
+    try {
+      const DoubleArray j = import_bvh(bvh, skel, BvhImportOptions{});
+      for (double v : j.data) REQUIRE(std::isfinite(v));
+      ++found;
+    } catch (const Error& e) {
+      CHECK_THAT(e.what(), Catch::StartsWith("'damaged.bvh': "));
+      ++refused;
+    }
+  }
+  CHECK(found > 0);
+  CHECK(refused > 0);
 }
