@@ -562,6 +562,14 @@ DoubleArray import_bvh(const Bvh& bvh, const Skeleton& skel, const BvhImportOpti
       throw Error(fmt::format("{}: unknown units '{}' (expected auto, m, cm, mm, in, cmu)", what,
                               opt.units));
   }
+  // Synthesized joints with a length in metres (toes) get it now that the units are known.
+  bool rescaled = false;
+  for (auto& src : rig.joints)
+    if (src.length_m > 0 && src.a.offset.norm() > 0) {
+      src.a.offset *= src.length_m / scale / src.a.offset.norm();
+      rescaled = true;
+    }
+  if (rescaled) pos = bvh_rig_positions(bvh, rig);
   for (int64_t i = 0; i < nt * nj; ++i) {
     double* p = pos.ptr() + i * 3;
     const Vec3 v = to_y * Vec3(p[0], p[1], p[2]) * scale;

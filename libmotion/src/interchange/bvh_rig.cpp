@@ -632,8 +632,7 @@ BvhRig find_bvh_rig(const Bvh& bvh, const Skeleton& skel) {
   }
 
   // 9. Legs. A missing toe is synthesized in the ankle's frame along the rest foot direction
-  // (forward, 20 degrees down, as a foot from ankle to ball), our foot's length relative to
-  // the leg.
+  // (forward, 20 degrees down, as a foot from ankle to ball).
   const int ours_leg[2][4] = {{o.l_hip, o.l_knee, o.l_ankle, o.l_foot},
                               {o.r_hip, o.r_knee, o.r_ankle, o.r_foot}};
   for (int s = 0; s < 2; ++s) {
@@ -644,17 +643,20 @@ BvhRig find_bvh_rig(const Bvh& bvh, const Skeleton& skel) {
     if (L.has_toe) {
       rig.joints[static_cast<size_t>(ours_leg[s][3])] = L.toe;
     } else {
-      const double ratio = skel.bone_lengths[static_cast<size_t>(o.l_foot)] /
-                           (skel.bone_lengths[static_cast<size_t>(o.l_knee)] +
-                            skel.bone_lengths[static_cast<size_t>(o.l_ankle)]);
+      // Until the units are known, the toe is our foot's length relative to the leg (17%);
+      // import_bvh then sets it to our foot bone's length in metres (length_m).
+      const int foot = ours_leg[s][3];
+      const double ratio = skel.bone_lengths[static_cast<size_t>(foot)] /
+                           (skel.bone_lengths[static_cast<size_t>(ours_leg[s][1])] +
+                            skel.bone_lengths[static_cast<size_t>(ours_leg[s][2])]);
       const double a = 20.0 * M_PI / 180.0;
       BvhJointSource src;
       src.a.joint = L.ankle;
       src.a.offset = (rig.rest_forward * std::cos(a) - up * std::sin(a)) * ratio * L.length;
+      src.length_m = skel.bone_lengths[static_cast<size_t>(foot)];
       src.synthesized = true;
-      src.how = fmt::format(
-          "synthesized: toe {:.3g} file units ahead of {} ({:.0f}% of the leg, as ours)",
-          src.a.offset.norm(), r.name(L.ankle), 100 * ratio);
+      src.how = fmt::format("synthesized: toe {:.3f} m ahead of {} and 20 degrees down (our foot bone)",
+                            src.length_m, r.name(L.ankle));
       rig.joints[static_cast<size_t>(ours_leg[s][3])] = src;
     }
   }

@@ -194,7 +194,7 @@ TEST_CASE("BVH import finds a Mixamo-like rig without toes and synthesizes them"
   // The toe sits ahead (+Z) of the ankle, about our foot length, and lower; left is +x.
   const Vec3 toe = at(j, 0, 10) - at(j, 0, 7);
   CHECK(toe.z() > 0.1);
-  CHECK(toe.norm() == Approx(0.1736 * 0.84).epsilon(0.02));
+  CHECK(toe.norm() == Approx(skel.bone_lengths[10]));
   CHECK(toe.y() < 0);
   CHECK(at(j, 0, 1).x() > 0);
   CHECK(at(j, 0, 16).x() > 0);

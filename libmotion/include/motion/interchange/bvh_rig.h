@@ -33,6 +33,9 @@ struct BvhJointSource {
   BvhPoint a, b;
   double w = 0;              // 0: a alone
   bool synthesized = false;  // not a joint of the source (an End Site counts as synthesized)
+  // > 0: a synthesized point whose a.offset is to be this long in metres once the file's units
+  // are known (import_bvh rescales it); until then it has a length in proportion to the rig.
+  double length_m = 0;
   std::string how;           // "LeftUpLeg", "synthesized: 40% along Hips > Spine1", ...
 };
 
