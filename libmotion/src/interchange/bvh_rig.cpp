@@ -256,8 +256,18 @@ BvhRig find_bvh_rig(const Bvh& bvh, const Skeleton& skel) {
   std::string passed;  // a joint on the way down with two big branches: a leg may be missing there
   for (;;) {
     big.clear();
-    for (int c : r.kids[static_cast<size_t>(pelvis)])
-      if (r.reach(c, r.pos[static_cast<size_t>(pelvis)]) > 0.15 * size) big.push_back(c);
+    const Vec3 at = r.pos[static_cast<size_t>(pelvis)];
+    for (int c : r.kids[static_cast<size_t>(pelvis)]) {
+      if (r.reach(c, at) <= 0.15 * size) continue;
+      // A short joint that splits in two big branches (a "Pelvis" under "Hips" holding both
+      // legs while the spine leaves "Hips") counts as its branches.
+      std::vector<int> split;
+      if ((r.pos[static_cast<size_t>(c)] - at).norm() < 0.05 * size)
+        for (int g : r.kids[static_cast<size_t>(c)])
+          if (r.reach(g, at) > 0.15 * size) split.push_back(g);
+      if (split.size() >= 2) big.insert(big.end(), split.begin(), split.end());
+      else big.push_back(c);
+    }
     if (big.size() >= 3) break;
     if (big.empty())
       fail(

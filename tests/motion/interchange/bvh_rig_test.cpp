@@ -326,6 +326,23 @@ TEST_CASE("BVH import finds a rest pose that faces +X by its toes", "[bvh][rig]"
   CHECK(at(j, 0, 1).z() < 0);  // left of a body facing +X is -Z
 }
 
+TEST_CASE("BVH import finds legs that hang off a short joint of their own", "[bvh][rig]") {
+  const auto& skel = Skeleton::t2m();
+  // Hips > Pelvis > {LeftUpLeg, RightUpLeg}, Hips > Spine: the legs' branch point is not the
+  // spine's.
+  auto nodes = mixamo_like("", true);
+  nodes.insert(nodes.begin() + 14, Node{"Pelvis", 0, {0, -2, 0}, ""});
+  for (size_t i = 15; i < nodes.size(); ++i)
+    nodes[i].parent = nodes[i].parent == 0 ? 14 : nodes[i].parent >= 14 ? nodes[i].parent + 1 : nodes[i].parent;
+  BvhImportReport rep;
+  const DoubleArray j =
+      import_bvh(parse_bvh(bvh_text(nodes, still_frames(nodes, 2, "0 97 0")), "'pelvis.bvh'"), skel, BvhImportOptions{}, &rep);
+  CHECK(mapped(rep, "pelvis <- Hips (where the legs and the spine branch)"));
+  CHECK(mapped(rep, "left_hip <- LeftUpLeg"));
+  CHECK(mapped(rep, "right_foot <- RightToeBase"));
+  CHECK(at(j, 0, 1).y() == Approx(0.97 - 0.07));
+}
+
 TEST_CASE("BVH import finds a rig authored Z up", "[bvh][rig]") {
   const auto& skel = Skeleton::t2m();
   auto nodes = mixamo_like("", true);
