@@ -265,8 +265,10 @@ BvhRig find_bvh_rig(const Bvh& bvh, const Skeleton& skel) {
       if ((r.pos[static_cast<size_t>(c)] - at).norm() < 0.05 * size)
         for (int g : r.kids[static_cast<size_t>(c)])
           if (r.reach(g, at) > 0.15 * size) split.push_back(g);
-      if (split.size() >= 2) big.insert(big.end(), split.begin(), split.end());
-      else big.push_back(c);
+      if (split.size() >= 2)
+        big.insert(big.end(), split.begin(), split.end());
+      else
+        big.push_back(c);
     }
     if (big.size() >= 3) break;
     if (big.empty())
@@ -408,8 +410,11 @@ BvhRig find_bvh_rig(const Bvh& bvh, const Skeleton& skel) {
       evidence = "the toes point forward in the rest pose";
     }
   }
+  const char side0 = bvh_name_side(r.name(leg[0].hip)), side1 = bvh_name_side(r.name(leg[1].hip));
+  const int named_left = side0 == 'L' && side1 == 'R' ? 0 : side0 == 'R' && side1 == 'L' ? 1 : -1;
   if (left < 0 && bvh.n_frames() > 0) {
-    // The knees bend forward: knee ahead of the hip-ankle line, in the body's own frame.
+    // The knees bend forward: knee ahead of the hip-ankle line, in the body's own frame. A
+    // slight bend (under 5% of the leg) yields to names that say otherwise.
     std::vector<Mat3> g;
     std::vector<Vec3> p;
     double bend = 0;
@@ -424,15 +429,15 @@ BvhRig find_bvh_rig(const Bvh& bvh, const Skeleton& skel) {
       for (const auto& L : leg) bend += (at(L.knee) - (at(L.hip) + at(L.ankle)) / 2).dot(fwd);
     }
     bend /= static_cast<double>(bvh.n_frames()) * 2 * leg[0].length;
-    if (std::abs(bend) > 0.01) {
-      left = bend > 0 ? 0 : 1;
+    const int by_knees = bend > 0 ? 0 : 1;
+    if (std::abs(bend) > 0.05 ||
+        (std::abs(bend) > 0.01 && (named_left < 0 || named_left == by_knees))) {
+      left = by_knees;
       evidence =
           fmt::format("the knees bend forward in the data (by {:.0f}% of the leg on average)",
                       100 * std::abs(bend));
     }
   }
-  const char side0 = bvh_name_side(r.name(leg[0].hip)), side1 = bvh_name_side(r.name(leg[1].hip));
-  const int named_left = side0 == 'L' && side1 == 'R' ? 0 : side0 == 'R' && side1 == 'L' ? 1 : -1;
   if (left < 0 && named_left >= 0) {
     left = named_left;
     evidence = "the names (the geometry says nothing)";
@@ -665,8 +670,9 @@ BvhRig find_bvh_rig(const Bvh& bvh, const Skeleton& skel) {
       src.a.offset = (rig.rest_forward * std::cos(a) - up * std::sin(a)) * ratio * L.length;
       src.length_m = skel.bone_lengths[static_cast<size_t>(foot)];
       src.synthesized = true;
-      src.how = fmt::format("synthesized: toe {:.3f} m ahead of {} and 20 degrees down (our foot bone)",
-                            src.length_m, r.name(L.ankle));
+      src.how =
+          fmt::format("synthesized: toe {:.3f} m ahead of {} and 20 degrees down (our foot bone)",
+                      src.length_m, r.name(L.ankle));
       rig.joints[static_cast<size_t>(ours_leg[s][3])] = src;
     }
   }

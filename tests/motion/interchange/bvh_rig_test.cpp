@@ -203,6 +203,35 @@ TEST_CASE("BVH import finds a Mixamo-like rig without toes and synthesizes them"
   CHECK_THAT(fmt::format("{}", fmt::join(rep.notes, "\n")), Catch::Contains("the names"));
 }
 
+TEST_CASE("BVH import tells left from right by the knees when the rest pose and names cannot",
+          "[bvh][rig]") {
+  const auto& skel = Skeleton::t2m();
+  auto nodes = mixamo_like("", false);  // the feet end straight down: no forward in the rest pose
+  for (size_t i = 0; i < nodes.size(); ++i) nodes[i].name = "j" + std::to_string(i);
+  // Channel columns: 6 for the root, then 3 (Z, X, Y) per joint in order.
+  auto column = [&](size_t joint, int axis) { return 6 + 3 * static_cast<int>(joint - 1) + axis; };
+  auto frames = still_frames(nodes, 4, "0 90 0");
+  for (auto& f : frames)
+    for (size_t thigh : {size_t{14}, size_t{17}}) {
+      f[static_cast<size_t>(column(thigh, 1))] = "-30";     // the thigh swings forward
+      f[static_cast<size_t>(column(thigh + 1, 1))] = "60";  // and the shin back
+    }
+  BvhImportReport rep;
+  const DoubleArray j =
+      import_bvh(parse_bvh(bvh_text(nodes, frames), "'knees.bvh'"), skel, BvhImportOptions{}, &rep);
+  CHECK_THAT(fmt::format("{}", fmt::join(rep.notes, "\n")),
+             Catch::Contains("the knees bend forward"));
+  CHECK(mapped(rep, "left_hip <- j14"));
+  CHECK(at(j, 0, 4).z() > at(j, 0, 1).z());  // the knee ahead of the hip, towards +Z
+  // Straight legs, no names, no toes: the BVH habit of facing +Z decides, and says so.
+  const auto still = still_frames(nodes, 2, "0 97 0");
+  BvhImportReport rep2;
+  import_bvh(parse_bvh(bvh_text(nodes, still), "'still.bvh'"), skel, BvhImportOptions{}, &rep2);
+  CHECK_THAT(fmt::format("{}", fmt::join(rep2.notes, "\n")),
+             Catch::Contains("the BVH habit of a rest pose facing +Z"));
+  CHECK(mapped(rep2, "left_hip <- j14"));
+}
+
 TEST_CASE("BVH import reads mixamorig: names and the toes from the hierarchy", "[bvh][rig]") {
   const auto& skel = Skeleton::t2m();
   const auto nodes = mixamo_like("mixamorig:", true);
@@ -333,10 +362,13 @@ TEST_CASE("BVH import finds legs that hang off a short joint of their own", "[bv
   auto nodes = mixamo_like("", true);
   nodes.insert(nodes.begin() + 14, Node{"Pelvis", 0, {0, -2, 0}, ""});
   for (size_t i = 15; i < nodes.size(); ++i)
-    nodes[i].parent = nodes[i].parent == 0 ? 14 : nodes[i].parent >= 14 ? nodes[i].parent + 1 : nodes[i].parent;
+    nodes[i].parent = nodes[i].parent == 0    ? 14
+                      : nodes[i].parent >= 14 ? nodes[i].parent + 1
+                                              : nodes[i].parent;
   BvhImportReport rep;
   const DoubleArray j =
-      import_bvh(parse_bvh(bvh_text(nodes, still_frames(nodes, 2, "0 97 0")), "'pelvis.bvh'"), skel, BvhImportOptions{}, &rep);
+      import_bvh(parse_bvh(bvh_text(nodes, still_frames(nodes, 2, "0 97 0")), "'pelvis.bvh'"), skel,
+                 BvhImportOptions{}, &rep);
   CHECK(mapped(rep, "pelvis <- Hips (where the legs and the spine branch)"));
   CHECK(mapped(rep, "left_hip <- LeftUpLeg"));
   CHECK(mapped(rep, "right_foot <- RightToeBase"));
@@ -593,7 +625,8 @@ TEST_CASE("BVH import reads every real capture file with no flags", "[bvh][rig][
   }
 }
 
-TEST_CASE("BVH import of damaged rigs finds a body or says why, never anything else", "[bvh][rig]") {
+TEST_CASE("BVH import of damaged rigs finds a body or says why, never anything else",
+          "[bvh][rig]") {
   const auto& skel = Skeleton::t2m();
   std::mt19937 rng(7);
   int found = 0, refused = 0;
@@ -603,7 +636,8 @@ TEST_CASE("BVH import of damaged rigs finds a body or says why, never anything e
     std::uniform_int_distribution<size_t> pick(1, nodes.size() - 1);
     std::vector<bool> gone(nodes.size(), false);
     if (trial % 4 != 0) gone[pick(rng)] = true;
-    for (size_t i = 1; i < nodes.size(); ++i) gone[i] = gone[i] || gone[static_cast<size_t>(nodes[i].parent)];
+    for (size_t i = 1; i < nodes.size(); ++i)
+      gone[i] = gone[i] || gone[static_cast<size_t>(nodes[i].parent)];
     for (int k = 0; k < trial % 5; ++k) {
       const size_t i = pick(rng);
       nodes[i].offset *= std::uniform_real_distribution<double>(0.0, 3.0)(rng);
