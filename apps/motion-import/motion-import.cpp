@@ -1,13 +1,14 @@
 // motion-import: another rig's BVH (CMU, Mixamo, Daz, 3ds Max, custom) -> our 22-joint positions at
 // 20 fps.
-#include <CLI/CLI.hpp>
 #include <fmt/format.h>
+
+#include <CLI/CLI.hpp>
 
 #include "common/app.h"
 #include "common/args.h"
 #include "common/record_io.h"
-#include "motion/interchange/bvh.h"
 #include "motion/core/features.h"
+#include "motion/interchange/bvh.h"
 #include "motion/io/file.h"
 
 using namespace motion;
@@ -35,11 +36,14 @@ int main(int argc, char** argv) {
            "--preset", opt.preset,
            "auto (find the body from the hierarchy), or map by the names of: ours, mixamo, cmu")
         ->check(CLI::IsMember({"auto", "ours", "mixamo", "cmu"}));
-    cli.add_option("--map", opt.map_file, "Joint map file: lines 'our_joint = their_joint' ('#' comments)");
+    cli.add_option("--map", opt.map_file,
+                   "Joint map file: lines 'our_joint = their_joint' ('#' comments); joints it "
+                   "leaves out are found from the hierarchy");
     cli.add_option("--units", opt.units,
                    "File units: auto, m, cm, mm, in, cmu (the CMU ASF unit, 0.0564 m)")
         ->check(CLI::IsMember({"auto", "m", "cm", "mm", "in", "cmu"}));
-    cli.add_option("--axis", opt.axis, "File up axis: auto, y-up, z-up")->check(CLI::IsMember({"auto", "y-up", "z-up"}));
+    cli.add_option("--axis", opt.axis, "File up axis: auto, y-up, z-up")
+        ->check(CLI::IsMember({"auto", "y-up", "z-up"}));
     cli.add_option("--fps", opt.fps, "Output frame rate")->check(app::positive());
     cli.add_flag("--features", features, "Write 263-dim features instead of joints");
     cli.add_flag("--show-map", show_map,

@@ -24,7 +24,10 @@ bipo_app_test(import/real_3dsmax_crlf COMMAND sh -c
 bipo_app_test(import/real_pybvh_zup COMMAND sh -c
   "${IM_DATA}\nmotion-import $D/pybvh_test3_zup_inches_fingers.bvh --show-map -o ${IM_TMP}/zup.npy && motion-info ${IM_TMP}/zup.npy"
   PASS_REGEX "in units -> m x0.0254, z-up.*up axis \\+Z from the pelvis -> head direction in the data \\(the rest pose is authored otherwise\\).*joints +float32 \\(17, 22, 3\\)")
-# --units and --axis still override the detection.
+# --units, --axis and --map still override the detection (a map may name only some joints).
+bipo_app_test(import/override_map COMMAND sh -c
+  "${IM_DATA}\nprintf 'spine2 = abdomen  # ours = theirs\\n' > ${IM_TMP}/daz_map.txt && motion-import $D/cmu_03_03_daz_poser_rig.bvh --map ${IM_TMP}/daz_map.txt --show-map -o ${IM_TMP}/daz_map.npy"
+  PASS_REGEX "body found by hierarchy and map '.*daz_map.txt'.*spine1 <- synthesized.*spine2 <- abdomen \\(from the map\\)")
 bipo_app_test(import/override_units COMMAND sh -c
   "${IM_DATA}\nmotion-import $D/cmu_03_03_daz_poser_rig.bvh --units in --axis y-up -o ${IM_TMP}/daz_in.npy"
   PASS_REGEX "preset hierarchy, in units -> m x0.0254, y-up")

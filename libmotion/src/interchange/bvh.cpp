@@ -466,7 +466,8 @@ DoubleArray import_bvh(const Bvh& bvh, const Skeleton& skel, const BvhImportOpti
   if (bvh.n_frames() < 1) throw Error(fmt::format("{}: the file has no frames", what));
   BvhRig rig;
   if (!opt.map_file.empty()) {
-    rig = bvh_rig_from_map(bvh, skel, bvh_joint_map(skel, "", opt.map_file), "file");
+    rig = bvh_rig_with_map(bvh, skel, bvh_joint_map(skel, "", opt.map_file),
+                           fmt::format("'{}'", opt.map_file));
   } else if (opt.preset == "auto") {
     rig = find_bvh_rig(bvh, skel);
   } else {

@@ -225,6 +225,28 @@ std::string bvh_name_role(const std::string& name) {
   return "";
 }
 
+namespace {
+
+// Every bone of ours must have a length, or the features are undefined.
+void check_bone_lengths(const Bvh& bvh, const Skeleton& skel, const BvhRig& rig, double tiny,
+                        const std::string& context) {
+  const DoubleArray rest = bvh_rig_rest_positions(bvh, rig);
+  auto at = [&](int j) {
+    const double* p = rest.ptr() + j * 3;
+    return Vec3(p[0], p[1], p[2]);
+  };
+  for (int j = 1; j < skel.n_joints; ++j) {
+    const int p = skel.parents[static_cast<size_t>(j)];
+    if ((at(j) - at(p)).norm() < tiny)
+      throw Error(fmt::format(
+          "{}: our bone {} > {} has no length (from {} and {})", context,
+          skel.joint_names[static_cast<size_t>(p)], skel.joint_names[static_cast<size_t>(j)],
+          rig.joints[static_cast<size_t>(p)].how, rig.joints[static_cast<size_t>(j)].how));
+  }
+}
+
+}  // namespace
+
 BvhRig find_bvh_rig(const Bvh& bvh, const Skeleton& skel) {
   const std::string what = bvh.source.empty() ? std::string("BVH") : bvh.source;
   auto fail = [&](const std::string& msg) -> void {
@@ -702,20 +724,7 @@ BvhRig find_bvh_rig(const Bvh& bvh, const Skeleton& skel) {
                     differ.empty() ? "" : "; ", fmt::join(differ, "; ")));
   }
 
-  // Every bone of ours must have a length, or the features are undefined.
-  const DoubleArray rest = bvh_rig_rest_positions(bvh, rig);
-  for (int j = 1; j < skel.n_joints; ++j) {
-    const int p = skel.parents[static_cast<size_t>(j)];
-    const Vec3 d(
-        rest.data[static_cast<size_t>(j * 3)] - rest.data[static_cast<size_t>(p * 3)],
-        rest.data[static_cast<size_t>(j * 3 + 1)] - rest.data[static_cast<size_t>(p * 3 + 1)],
-        rest.data[static_cast<size_t>(j * 3 + 2)] - rest.data[static_cast<size_t>(p * 3 + 2)]);
-    if (d.norm() < tiny)
-      fail(fmt::format(
-          "our bone {} > {} has no length (from {} and {})",
-          skel.joint_names[static_cast<size_t>(p)], skel.joint_names[static_cast<size_t>(j)],
-          rig.joints[static_cast<size_t>(p)].how, rig.joints[static_cast<size_t>(j)].how));
-  }
+  check_bone_lengths(bvh, skel, rig, tiny, what + ": cannot find the body");
   return rig;
 }
 
@@ -755,6 +764,54 @@ BvhRig bvh_rig_from_map(const Bvh& bvh, const Skeleton& skel,
   const Vec3 d = r.pos[static_cast<size_t>(rig.joints[static_cast<size_t>(head)].a.joint)] -
                  r.pos[static_cast<size_t>(rig.joints[0].a.joint)];
   if (d.norm() > 0) rig.rest_up = snap_axis(d);
+  return rig;
+}
+
+BvhRig bvh_rig_with_map(const Bvh& bvh, const Skeleton& skel,
+                        const std::map<std::string, std::string>& map,
+                        const std::string& map_name) {
+  bool all = true;
+  for (const auto& n : skel.joint_names) all = all && map.count(n) > 0;
+  if (all) return bvh_rig_from_map(bvh, skel, map, map_name);
+  const std::string what = bvh.source.empty() ? std::string("BVH") : bvh.source;
+  BvhRig rig;
+  try {
+    rig = find_bvh_rig(bvh, skel);
+  } catch (const Error& e) {
+    throw Error(
+        fmt::format("{} (the map {} names {} of our {} joints; name them all to skip the "
+                    "search)",
+                    e.what(), map_name, map.size(), skel.n_joints));
+  }
+  auto bare = [](const std::string& n) {
+    const auto c = n.rfind(':');
+    return c == std::string::npos ? n : n.substr(c + 1);
+  };
+  for (int j = 0; j < skel.n_joints; ++j) {
+    const auto it = map.find(skel.joint_names[static_cast<size_t>(j)]);
+    if (it == map.end()) continue;
+    int src = -1;
+    for (size_t b = 0; b < bvh.joints.size() && src < 0; ++b)
+      if (bvh.joints[b].name == it->second || bare(bvh.joints[b].name) == it->second)
+        src = static_cast<int>(b);
+    if (src < 0)
+      throw Error(fmt::format("{}: the map {} gives {} = {}, but the file has no joint '{}'", what,
+                              map_name, it->first, it->second, it->second));
+    BvhJointSource s;
+    s.a.joint = src;
+    s.how = fmt::format("{} (from the map)", bvh.joints[static_cast<size_t>(src)].name);
+    rig.joints[static_cast<size_t>(j)] = s;
+  }
+  rig.method = "hierarchy and map " + map_name;
+  const DoubleArray rest = bvh_rig_rest_positions(bvh, rig);
+  Eigen::Vector3d lo = Vec3::Constant(1e300), hi = Vec3::Constant(-1e300);
+  for (int j = 0; j < skel.n_joints; ++j) {
+    const Vec3 p(rest.data[static_cast<size_t>(j * 3)], rest.data[static_cast<size_t>(j * 3 + 1)],
+                 rest.data[static_cast<size_t>(j * 3 + 2)]);
+    lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
+  }
+  check_bone_lengths(bvh, skel, rig, 0.005 * (hi - lo).norm(),
+                     fmt::format("{} with the map {}", what, map_name));
   return rig;
 }
 

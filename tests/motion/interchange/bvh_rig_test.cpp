@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <fstream>
 #include <functional>
 #include <random>
 #include <sstream>
@@ -230,6 +231,42 @@ TEST_CASE("BVH import tells left from right by the knees when the rest pose and 
   CHECK_THAT(fmt::format("{}", fmt::join(rep2.notes, "\n")),
              Catch::Contains("the BVH habit of a rest pose facing +Z"));
   CHECK(mapped(rep2, "left_hip <- j14"));
+}
+
+TEST_CASE("BVH import takes the joints a map file names and finds the others", "[bvh][rig]") {
+  const auto& skel = Skeleton::t2m();
+  // Four spine joints: spine1/spine2 are interpolated unless the map names them.
+  auto nodes = mixamo_like("", true);
+  nodes.insert(nodes.begin() + 4, Node{"Spine3", 3, {0, 6, 0}, ""});
+  for (size_t i = 5; i < nodes.size(); ++i) {
+    int& p = nodes[i].parent;
+    p = p == 3 ? 4 : p >= 4 ? p + 1 : p;
+  }
+  const Bvh bvh = parse_bvh(bvh_text(nodes, still_frames(nodes, 2, "0 97 0")), "'spine4.bvh'");
+  BvhImportReport rep;
+  import_bvh(bvh, skel, BvhImportOptions{}, &rep);
+  CHECK(rep.mapped[3].rfind("spine1 <- synthesized", 0) == 0);
+  const bipo_test::ScopedTempDir tmp("bvh_map");
+  auto write = [&](const std::string& name, const std::string& text) {
+    std::ofstream(tmp / name) << text;
+    return tmp / name;
+  };
+  BvhImportOptions opt;
+  opt.map_file = write("spine.txt", "# ours = theirs\nspine1 = Spine\nspine2 = Spine2\n");
+  const DoubleArray j = import_bvh(bvh, skel, opt, &rep);
+  CHECK(rep.preset == "hierarchy and map '" + opt.map_file + "'");
+  CHECK(mapped(rep, "spine1 <- Spine (from the map)"));
+  CHECK(mapped(rep, "spine2 <- Spine2 (from the map)"));
+  CHECK(mapped(rep, "spine3 <- Spine3 (where the arms leave the spine)"));
+  CHECK(at(j, 0, 3).y() == Approx(0.97 + 0.10));
+  opt.map_file = write("bad.txt", "head = Nope\n");
+  CHECK_THROWS_WITH(import_bvh(bvh, skel, opt),
+                    Catch::Contains("'spine4.bvh': the map '" + opt.map_file +
+                                    "' gives head = Nope, but the file has no joint 'Nope'"));
+  opt.map_file = write("zero.txt", "spine2 = Spine3\n");
+  CHECK_THROWS_WITH(
+      import_bvh(bvh, skel, opt),
+      Catch::Contains("our bone spine2 > spine3 has no length (from Spine3 (from the map)"));
 }
 
 TEST_CASE("BVH import reads mixamorig: names and the toes from the hierarchy", "[bvh][rig]") {

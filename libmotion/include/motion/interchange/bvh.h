@@ -72,7 +72,9 @@ struct BvhImportOptions {
   // "auto": find the body from the hierarchy and rest pose (motion/interchange/bvh_rig.h);
   // "ours", "mixamo", "cmu": map joints by those names.
   std::string preset = "auto";
-  std::string map_file;         // lines "our_joint_name = their_joint_name" ('#' comments)
+  // Lines "our_joint_name = their_joint_name" ('#' comments). Those joints come from the named
+  // ones, the others are found from the hierarchy (all named: the hierarchy is not consulted).
+  std::string map_file;
   // "auto": from the body's rest height and the root's height in the data; else "m", "cm", "mm",
   // "in" or "cmu" (the CMU ASF length unit, inches / 0.45 = 0.05644 m).
   std::string units = "auto";
@@ -81,7 +83,7 @@ struct BvhImportOptions {
 };
 
 struct BvhImportReport {
-  std::string preset;       // "hierarchy", or the preset / "file" used
+  std::string preset;       // "hierarchy", a preset, "'map.txt'" or "hierarchy and map 'map.txt'"
   double scale = 1.0;       // file units -> metres
   std::string units;        // "cm", "in", "cmu", ...
   std::string axis;         // "y-up", "z-up", "x-up", "-y-up", ...

@@ -57,6 +57,12 @@ BvhRig find_bvh_rig(const Bvh& bvh, const Skeleton& skel);
 BvhRig bvh_rig_from_map(const Bvh& bvh, const Skeleton& skel,
                         const std::map<std::string, std::string>& map, const std::string& method);
 
+// A rig with the joints named in `map` taken from those joints (each must exist, else
+// motion::Error names the map and the joint) and the others found by find_bvh_rig; when the map
+// names all of ours, the hierarchy is not consulted (as bvh_rig_from_map).
+BvhRig bvh_rig_with_map(const Bvh& bvh, const Skeleton& skel,
+                        const std::map<std::string, std::string>& map, const std::string& map_name);
+
 // Our joints at every frame: [T, J, 3] in file units and file axes.
 DoubleArray bvh_rig_positions(const Bvh& bvh, const BvhRig& rig);
 // Our joints in the rest pose (every rotation the identity, the root at the origin): [J, 3].
