@@ -623,7 +623,7 @@ TEST_CASE("BVH import reads every real capture file with no flags", "[bvh][rig][
     for (double x : left_ok) mean_left += x / static_cast<double>(left_ok.size());
     double mean_ankle = 0;
     for (double x : ankle_ok) mean_ankle += x / static_cast<double>(ankle_ok.size());
-    // 0.8, not 1: in the soccer kick (10_01) the feet cross for about a second.
+    // 0.8, not 1: in 10_01 the feet cross for 0.9 s (output frames 102-120).
     CHECK(mean_left > 0.8);
     CHECK(mean_ankle > 0.8);
     // Walking: the body faces the way the root moves.
