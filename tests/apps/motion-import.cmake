@@ -31,3 +31,8 @@ bipo_app_test(import/override_map COMMAND sh -c
 bipo_app_test(import/override_units COMMAND sh -c
   "${IM_DATA}\nmotion-import $D/cmu_03_03_daz_poser_rig.bvh --units in --axis y-up -o ${IM_TMP}/daz_in.npy"
   PASS_REGEX "preset hierarchy, in units -> m x0.0254, y-up")
+# Our own exports: the hierarchy finder gives the same bytes as mapping by our names, for a few
+# families with the T-pose and the first-frame rest pose.
+bipo_app_test(import/hierarchy_equals_names COMMAND sh -c
+  "for f in walk squat kick_left raise_both_arms\ndo for r in tpose first-frame\ndo motion-synth --family \$f --seconds 2 --seed 4 -o - | motion-features | motion-export --rest-pose \$r -o ${IM_TMP}/own.bvh --log-level quiet && motion-import ${IM_TMP}/own.bvh -o ${IM_TMP}/own_a.npy --log-level quiet && motion-import ${IM_TMP}/own.bvh --preset ours -o ${IM_TMP}/own_b.npy --log-level quiet && cmp ${IM_TMP}/own_a.npy ${IM_TMP}/own_b.npy && echo \"\$f \$r same\"\ndone\ndone"
+  PASS_REGEX "walk tpose same\nwalk first-frame same\nsquat tpose same\nsquat first-frame same\nkick_left tpose same\nkick_left first-frame same\nraise_both_arms tpose same\nraise_both_arms first-frame same")
