@@ -1,13 +1,14 @@
 // Generation and editing timings of the BiPO transformer with random weights.
 //
 //   bench_generate_torch [--config paper|small|default] [--batch B] [--threads N] [--passes K]
-//                        [--steps S] [--repeat R] [--default-malloc] [--gemm]
+//                        [--steps S] [--repeat R] [--default-malloc] [--gemm] [--refine-passes K]
 //
 // Reports ms per batch and per motion for: the AR phase with the KV cache, the AR phase
 // recomputing the prefix (the official code path), the refinement, a full generation with and
 // without refinement, and an inpainting edit (middle 50% of 49 tokens, all parts) and an arm edit.
 // --passes / --steps time only the first K refinement passes / S AR steps and scale them to the
-// full 25 / 51 (labelled "est"), to keep runs short on a shared 2-core machine.
+// full 25 / 51 (labelled "est"), to keep runs short on a shared 2-core machine. --refine-passes K
+// (default 5) also times the fast, not bit-exact refinement of K whole-sequence passes.
 #include <torch/torch.h>
 
 #include <chrono>
@@ -43,7 +44,7 @@ double best_of(int repeat, F&& f) {
 
 int main(int argc, char** argv) {
   std::string config = "small";
-  int64_t batch = 1, passes = 25, steps = 51;
+  int64_t batch = 1, passes = 25, steps = 51, fast_passes = 5;
   int threads = 0, repeat = 1;
   bool keep_memory = true, gemm = false;
   for (int i = 1; i < argc; ++i) {
@@ -62,6 +63,7 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--repeat")) repeat = std::atoi(next());
     else if (!std::strcmp(argv[i], "--default-malloc")) keep_memory = false;
     else if (!std::strcmp(argv[i], "--gemm")) gemm = true;
+    else if (!std::strcmp(argv[i], "--refine-passes")) fast_passes = std::atol(next());
     else {
       std::fprintf(stderr, "bench_generate_torch: unknown argument '%s'\n", argv[i]);
       return 2;
@@ -182,6 +184,18 @@ int main(int argc, char** argv) {
       }
     });
     report("refinement (25 passes)", ms, double(T / 2) / K);
+    if (fast_passes > 0) {
+      // The --refine-passes K decoding: K whole-sequence passes (fill_masked's fast path).
+      auto fill = torch::zeros({batch, kNumParts, T}, torch::kBool);
+      fill.slice(2, 0, T, 2).fill_(true);
+      SampleOptions fo2 = o;
+      fo2.refine_passes = fast_passes;
+      auto gens = sampling_streams(fo2, batch, kRefineSalt);
+      const double fast = best_of(repeat, [&] { fill_masked(model, clip, ids, fill, fo2, gens, false); });
+      char label[64];
+      std::snprintf(label, sizeof label, "refinement (--refine-passes %ld)", (long)fast_passes);
+      report(label, fast, 1.0);
+    }
     if (K == T / 2 && S == cfg.block_size) {
       const double full = best_of(repeat, [&] { generate(model, clip, o); });
       report("generate, full", full, 1.0);
@@ -189,6 +203,14 @@ int main(int argc, char** argv) {
       const double norefine = best_of(repeat, [&] { generate(model, clip, o); });
       report("generate, --no-refine", norefine, 1.0);
       o.refine = true;
+      if (fast_passes > 0) {
+        o.refine_passes = fast_passes;
+        const double fast = best_of(repeat, [&] { generate(model, clip, o); });
+        char label[64];
+        std::snprintf(label, sizeof label, "generate, --refine-passes %ld", (long)fast_passes);
+        report(label, fast, 1.0);
+        o.refine_passes = 0;
+      }
       // Edits on 49-token motions: inpainting (all parts, 25 positions) and an arm edit.
       std::vector<EditRequest> reqs(batch);
       for (auto& r : reqs) {
