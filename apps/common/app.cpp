@@ -1,5 +1,6 @@
 #include "app.h"
 
+#include <csignal>
 #include <cstdio>
 #include <exception>
 
@@ -31,6 +32,12 @@ void log_line(LogLevel level, const std::string& msg) {
 
 int run(const std::string& tool, const std::function<int()>& body) {
   g_tool = tool;
+  // Past `ulimit -f`, a write fails with EFBIG (one clear line, the temporary file removed)
+  // instead of SIGXFSZ killing the tool mid-write. SIGPIPE gets its default back even where the
+  // parent ignored it (some CI runners, Python's os.system): a closed pipe downstream ends the
+  // tool quietly with status 141, as `head` expects.
+  std::signal(SIGXFSZ, SIG_IGN);
+  std::signal(SIGPIPE, SIG_DFL);
   try {
     return body();
   } catch (const Exit& e) {

@@ -290,7 +290,12 @@ void RecordSink::write(const Record& r) {
                               m.path, m.n, r.name));
     m.npy_record = r;
   } else {
-    m.writer->write(r);
+    try {
+      m.writer->write(r);
+    } catch (const Error& e) {  // the writer knows the record; the sink knows the file
+      throw Error(fmt::format("{}: {} (disk full or over the file size limit?)",
+                              is_std_stream(m.path) ? std::string("<stdout>") : "'" + m.path + "'", e.what()));
+    }
   }
   ++m.n;
 }
@@ -302,7 +307,12 @@ void RecordSink::close() {
     if (!m.npy_record) throw Error(fmt::format("'{}': no record to write to the .npy output", m.path));
     write_npy(m.path, m.npy_record->payload);
   } else {
-    m.writer->finish();
+    try {
+      m.writer->finish();
+    } catch (const Error& e) {
+      throw Error(fmt::format("{}: {} (disk full or over the file size limit?)",
+                              is_std_stream(m.path) ? std::string("<stdout>") : "'" + m.path + "'", e.what()));
+    }
     m.file->commit();
   }
   m.closed = true;

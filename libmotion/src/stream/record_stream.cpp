@@ -189,6 +189,7 @@ void RecordReader::read_stream_header(const uint8_t* magic_already, size_t n_alr
   uint8_t h[kStreamHeaderSize];
   if (n_already) std::memcpy(h, magic_already, n_already);  // memcpy from nullptr is UB even for 0 bytes
   const size_t got = n_already + read_some(in_, h + n_already, sizeof h - n_already);
+  offset_ += got - n_already;
   if (got < sizeof kStreamMagic || std::memcmp(h, kStreamMagic, sizeof kStreamMagic) != 0) {
     if (got == 0) throw Error(fmt::format("{}: empty input, expected a record stream", what_));
     if (got >= 6 && std::memcmp(h, "\x93NUMPY", 6) == 0)
@@ -215,11 +216,16 @@ std::optional<Record> RecordReader::next() {
       // After an end marker: end of input, or the next concatenated stream (`cat a b`).
       uint8_t first[1];
       if (read_some(in_, first, 1) == 0) return std::nullopt;
+      ++offset_;
       ended_ = false;
       read_stream_header(first, 1);
     }
     uint8_t h[kRecordHeaderSize];
+    record_start_ = offset_;
     const size_t got = read_some(in_, h, sizeof h);
+    offset_ += got;
+    // A cut or damaged record: where in the input it starts.
+    const auto at_byte = [this] { return fmt::format(" (the record starts at byte {} of the input)", record_start_); };
     if (got == 0)
       throw Error(fmt::format("{}: stream ends after {} records without its end marker "
                               "(the writer stopped early)", what_, index_));
@@ -240,8 +246,8 @@ std::optional<Record> RecordReader::next() {
     if (got < 4 || std::memcmp(h, kRecordMagic, 4) != 0)
       throw Error(fmt::format("{}: bad record magic (corrupt or not a record stream)", where("")));
     if (got < sizeof h)
-      throw Error(fmt::format("{}: truncated record header: expected {} bytes, got {}", where(""),
-                              sizeof h, got));
+      throw Error(fmt::format("{}: truncated record header: expected {} bytes, got {}{}", where(""),
+                              sizeof h, got, at_byte()));
     const uint32_t json_len = get_u32(h + 4);
     const uint64_t payload_len = get_u64(h + 8);
     const uint32_t json_crc = get_u32(h + 16), payload_crc = get_u32(h + 20);
@@ -250,12 +256,13 @@ std::optional<Record> RecordReader::next() {
                               json_len, kMaxJsonHeader));
     std::string json;
     const size_t got_json = static_cast<size_t>(read_growing(in_, json_len, json));
+    offset_ += got_json;
     if (got_json < json_len)
-      throw Error(fmt::format("{}: truncated JSON header: expected {} bytes, got {}", where(""),
-                              json_len, got_json));
+      throw Error(fmt::format("{}: truncated JSON header: expected {} bytes, got {}{}", where(""),
+                              json_len, got_json, at_byte()));
     if (kVerifyCrc && crc32_of(json.data(), json.size()) != json_crc)
-      throw Error(fmt::format("{}: JSON header checksum mismatch: expected {:08x}, got {:08x}",
-                              where(""), json_crc, crc32_of(json.data(), json.size())));
+      throw Error(fmt::format("{}: JSON header checksum mismatch: expected {:08x}, got {:08x}{}",
+                              where(""), json_crc, crc32_of(json.data(), json.size()), at_byte()));
     Record r;
     nlohmann::json j;
     try {
@@ -320,12 +327,14 @@ std::optional<Record> RecordReader::next() {
       r.meta = std::move(j["meta"]);
     }
     const uint64_t have = read_growing(in_, payload_len, r.payload.bytes);
+    offset_ += have;
     if (have < payload_len)
-      throw Error(fmt::format("{}: truncated payload: expected {} bytes, got {}", at, payload_len, have));
+      throw Error(fmt::format("{}: truncated payload: expected {} bytes, got {}{}", at, payload_len, have,
+                              at_byte()));
     const uint32_t crc = crc32_of(r.payload.bytes.data(), r.payload.bytes.size());
     if (kVerifyCrc && crc != payload_crc)
-      throw Error(fmt::format("{}: payload checksum mismatch: expected {:08x}, got {:08x}", at,
-                              payload_crc, crc));
+      throw Error(fmt::format("{}: payload checksum mismatch: expected {:08x}, got {:08x}{}", at,
+                              payload_crc, crc, at_byte()));
     ++index_;
     return r;
   }

@@ -60,6 +60,8 @@ class RecordReader {
   std::string what_;
   int64_t index_ = 0;
   int64_t stream_first_ = 0;
+  uint64_t offset_ = 0;        // bytes consumed from the input
+  uint64_t record_start_ = 0;  // the byte offset of the record being read
   int version_ = 0;
   bool header_read_ = false;
   bool ended_ = false;

@@ -1,0 +1,138 @@
+# Faults that a batch job meets (docs/apps.md "Faults"): a closed pipe downstream, a stream cut
+# mid-record, a full disk or a file size limit, and kill -9 of a writer. Each case is bounded by
+# `timeout` and leaves nothing behind in $TMP. (No semicolons in the scripts: CMake would split
+# the COMMAND argument there.)
+set(CASE sh ${CMAKE_CURRENT_SOURCE_DIR}/apps/app_case.sh)
+
+# A closed pipe: every tool that streams records ends quietly (status 141 or 0, nothing on
+# stderr), also when the parent shell ignores SIGPIPE.
+bipo_app_test(faults/broken_pipe COMMAND ${CASE} ok [=[
+  need motion-synth motion-features motion-joints motion-mirror motion-norm motion-parts motion-info
+  motion-synth --small -q --no-pack -o $TMP/d
+  motion-mirror $TMP/d -o $TMP/f.bipo          # 48 feature records, about 5 MB
+  motion-joints $TMP/f.bipo -o $TMP/j.bipo
+  check() {  # check NAME COMMAND...: run it into `head -c 100`
+    name=$1
+    shift
+    {
+      rc=0
+      "$@" 2>$TMP/err || rc=$?
+      echo $rc >$TMP/rc
+    } | head -c 100 >/dev/null
+    rc=$(cat $TMP/rc)
+    if [ "$rc" != 141 ] && [ "$rc" != 0 ]
+    then
+      echo "FAIL: $name exited $rc"
+      cat $TMP/err
+      exit 1
+    fi
+    if [ -s $TMP/err ]
+    then
+      echo "FAIL: $name wrote to stderr:"
+      cat $TMP/err
+      exit 1
+    fi
+    echo "$name: quiet exit $rc"
+  }
+  for ignore in no yes
+  do
+    if [ $ignore = yes ]
+    then
+      trap '' PIPE   # the tools restore the default themselves
+    fi
+    check motion-mirror motion-mirror $TMP/d
+    check motion-features motion-features $TMP/j.bipo
+    check motion-joints motion-joints $TMP/f.bipo
+    check motion-norm motion-norm $TMP/f.bipo --mean $TMP/d/Mean.npy --std $TMP/d/Std.npy
+    check motion-parts motion-parts split $TMP/f.bipo
+    check motion-info motion-info --json $TMP/f.bipo
+    if command -v motion-tokenize >/dev/null
+    then
+      check motion-tokenize motion-tokenize $TMP/f.bipo --threads 1
+      motion-tokenize $TMP/f.bipo --threads 1 -o $TMP/t.bipo
+      check motion-detokenize motion-detokenize $TMP/t.bipo --threads 1
+    fi
+  done
+]=])
+
+# A stream cut mid-record on stdin: one line naming the record and the byte where it starts.
+# With -o FILE the whole run is refused (no file); on stdout the records before the cut are
+# already out, and the tool stops at the cut.
+bipo_app_test(faults/cut_stream_refused COMMAND ${CASE} fail
+  "truncated payload: expected"
+  [=[motion-synth --small -q --no-pack -o $TMP/d
+     motion-mirror $TMP/d | head -c 150000 > $TMP/cut.bipo
+     motion-mirror - -o $TMP/out.bipo < $TMP/cut.bipo]=])
+bipo_app_test(faults/cut_stream_offset COMMAND ${CASE} ok [=[
+  motion-synth --small -q --no-pack -o $TMP/d
+  motion-mirror $TMP/d | head -c 150000 > $TMP/cut.bipo
+  rc=0
+  motion-mirror - < $TMP/cut.bipo > $TMP/part.bipo 2>$TMP/err || rc=$?
+  cat $TMP/err
+  test $rc = 1
+  test $(wc -l < $TMP/err) = 1
+  # The cut record is named with the byte where it starts: the input up to that byte holds
+  # exactly the n records before it, whole.
+  at=$(sed -n 's/.*the record starts at byte \([0-9]*\) of the input.*/\1/p' $TMP/err)
+  n=$(sed -n "s/.*record \([0-9]*\) ('.*/\1/p" $TMP/err)
+  test "$at" -gt 16
+  test "$at" -lt 150000
+  head -c $at $TMP/cut.bipo > $TMP/prefix.bipo
+  motion-info - < $TMP/prefix.bipo 2>$TMP/err2 | wc -l | grep -qx "$n"
+  grep -F "stream ends after $n records without its end marker" $TMP/err2
+  # The records before the cut went out whole on stdout: they read back (mirrored twice).
+  motion-info - < $TMP/part.bipo 2>&1 | grep -F " 000001 "
+]=])
+
+# A file size limit (ulimit -f; a full disk fails the same write): one line naming the output
+# file, a non-zero exit, and no partial file.
+bipo_app_test(faults/file_size_limit COMMAND ${CASE} fail
+  "writing record 0 ('M000000') failed (disk full or over the file size limit?)"
+  [=[motion-synth --small -q --no-pack -o $TMP/d
+     ulimit -f 64
+     motion-mirror $TMP/d -o $TMP/out.bipo]=])
+bipo_app_test(faults/file_size_limit_npy COMMAND ${CASE} fail "write failed (disk full?)"
+  [=[motion-synth --family walk --seconds 10 -o $TMP/w.npy
+     ulimit -f 16
+     motion-features $TMP/w.npy -o $TMP/out.npy]=])
+
+# kill -9 of a writer mid-run: the destination is the old file, untouched; a later run succeeds.
+bipo_app_test(faults/kill_render COMMAND ${CASE} ok [=[
+  need motion-synth motion-render
+  motion-synth --small -q --no-pack -o $TMP/d
+  motion-render $TMP/d --limit 1 --size 96x96 -o $TMP/v.mp4
+  cp $TMP/v.mp4 $TMP/old.mp4
+  motion-render $TMP/d --size 480x480 -o $TMP/v.mp4 2>/dev/null & pid=$!
+  sleep 1.5
+  kill -9 $pid
+  wait $pid || true
+  cmp $TMP/v.mp4 $TMP/old.mp4
+  timeout 120 motion-render $TMP/d --limit 2 --size 96x96 -o $TMP/v.mp4
+  ! cmp -s $TMP/v.mp4 $TMP/old.mp4
+]=])
+bipo_app_test(faults/kill_pack COMMAND ${CASE} ok [=[
+  need motion-synth motion-pack motion-info
+  motion-synth --clips 1200 -q --no-pack -o $TMP/d
+  motion-pack $TMP/d --split test -o $TMP/p.h5
+  cp $TMP/p.h5 $TMP/old.h5
+  motion-pack $TMP/d -o $TMP/p.h5 2>/dev/null & pid=$!
+  sleep 0.5
+  kill -9 $pid
+  wait $pid || true
+  cmp $TMP/p.h5 $TMP/old.h5
+  timeout 120 motion-pack $TMP/d -o $TMP/p.h5
+  motion-info $TMP/p.h5 | tail -n 1
+]=])
+bipo_app_test(faults/kill_generate COMMAND ${CASE} ok [=[
+  need motion-generate
+  timeout 120 motion-generate --text "a person walks" --seed 1 -o $TMP/g.bipo
+  cp $TMP/g.bipo $TMP/old.bipo
+  yes "a person jumps" | head -n 400 > $TMP/prompts.txt
+  motion-generate --text-file $TMP/prompts.txt --seed 2 --threads 1 -o $TMP/g.bipo 2>/dev/null & pid=$!
+  sleep 2
+  kill -9 $pid
+  wait $pid || true
+  cmp $TMP/g.bipo $TMP/old.bipo
+  timeout 120 motion-generate --text "a person jumps" --seed 3 -o $TMP/g.bipo
+  ! cmp -s $TMP/g.bipo $TMP/old.bipo
+]=])
