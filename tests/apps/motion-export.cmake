@@ -9,7 +9,7 @@ bipo_app_test(export/missing_input COMMAND sh -c "motion-export ${IX_TMP}/nope.n
   PASS_REGEX "motion-export: error: '.*nope.npy': no such file\nfailed-ok")
 bipo_app_test(export/bad_extension COMMAND sh -c
   "motion-synth --family walk --seconds 2 --seed 1 -o ${IX_TMP}/w.npy && (motion-export ${IX_TMP}/w.npy -o ${IX_TMP}/x.fbx || echo failed-ok) && (test -e ${IX_TMP}/x.fbx || echo no-output)"
-  PASS_REGEX "unknown output format '.fbx' \\(expected .bvh or .glb\\)\nfailed-ok\nno-output")
+  PASS_REGEX "unknown output format '.fbx' \\(expected .bvh, .glb or .npz, or --format\\)\nfailed-ok\nno-output")
 bipo_app_test(export/bad_flag_value COMMAND sh -c "motion-export - --units km -o ${IX_TMP}/x.bvh || echo failed-ok"
   PASS_REGEX "motion-export: error: --units: km not in \\{m,cm\\} \\(see --help\\)\nfailed-ok")
 bipo_app_test(export/wrong_shape COMMAND sh -c
@@ -25,3 +25,33 @@ bipo_app_test(export/glb COMMAND sh -c
 bipo_app_test(fix_feet/filter COMMAND sh -c
   "test -d ${IX_SAMPLE} || exit 77\nmotion-fix-feet ${IX_SAMPLE}/new_joint_vecs/012314.npy --log-level info -o ${IX_TMP}/fixed.npy && motion-info ${IX_TMP}/fixed.npy"
   PASS_REGEX "foot skating [0-9.]+ -> [0-9.]+ cm/s.*joints.*\\(170, 22, 3\\)")
+# AMASS / SMPL parameter export: NumPy loads the files, and motion-humanml3d (the AMASS reader
+# and SMPL-H forward kinematics) reads the export back to the same bone directions.
+set(IX_PY "${Python3_EXECUTABLE}")
+if(NOT IX_PY)
+  set(IX_PY python3)
+endif()
+set(IX_AMASS_PY ${CMAKE_CURRENT_SOURCE_DIR}/apps/amass_export.py)
+bipo_app_test(export/amass_bad_betas COMMAND sh -c "motion-export - --betas 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 -o ${IX_TMP}/x.npz || echo failed-ok"
+  PASS_REGEX "motion-export: error: --betas: At Most 16 required but received 17.*failed-ok")
+bipo_app_test(export/amass_kit_rejected COMMAND sh -c
+  "${IX_PY} ${IX_AMASS_PY} kit-joints ${IX_TMP}/kit.npy 2>/dev/null || exit 77\n(motion-export ${IX_TMP}/kit.npy -o ${IX_TMP}/kit.npz || echo failed-ok) && (test -e ${IX_TMP}/kit.npz || echo no-output)"
+  PASS_REGEX "expected the 22-joint t2m skeleton \\(SMPL's body\\), got 'kit' \\(21 joints\\)\nfailed-ok\nno-output")
+bipo_app_test(export/amass_numpy COMMAND sh -ec "
+  ${IX_PY} -c 'import numpy' 2>/dev/null || exit 77
+  motion-synth --family walk --seconds 3 --seed 2 | motion-features -o ${IX_TMP}/amass_walk.npy
+  motion-export ${IX_TMP}/amass_walk.npy --in-place -o ${IX_TMP}/amass_walk.npz --log-level info
+  ${IX_PY} ${IX_AMASS_PY} check ${IX_TMP}/amass_walk.npz
+  motion-export ${IX_TMP}/amass_walk.npy --format smpl-params --betas 0.5 -1 --gender female -o ${IX_TMP}/smpl_walk.npz
+  ${IX_PY} ${IX_AMASS_PY} check ${IX_TMP}/smpl_walk.npz"
+  PASS_REGEX "wrote '.*amass_walk.npz' \\(amass, 60 frames at 20 fps, Z up.*amass npz: 60 frames, gender neutral, 20 fps, up axis z\n.*smpl npz: 60 frames, gender female, betas \\[ 0.5 -1.   0. \\]")
+bipo_app_test(export/amass_humanml3d_roundtrip COMMAND sh -ec "
+  ${IX_PY} -c 'import numpy' 2>/dev/null || exit 77
+  rm -rf ${IX_TMP}/rt && mkdir -p ${IX_TMP}/rt/amass/KIT/1
+  ${IX_PY} ${IX_AMASS_PY} body-model ${IX_TMP}/rt/smplh
+  motion-synth --family walk --seconds 3 --seed 2 | motion-features | motion-joints -o ${IX_TMP}/rt/walk.npy
+  motion-export ${IX_TMP}/rt/walk.npy --body-model ${IX_TMP}/rt/smplh/male/model.npz --gender male -o ${IX_TMP}/rt/amass/KIT/1/walk_poses.npz
+  printf 'source_path,start_frame,end_frame,new_name\\n./pose_data/KIT/1/walk_poses.npy,0,1000,000000.npy\\n' > ${IX_TMP}/rt/index.csv
+  motion-humanml3d --amass ${IX_TMP}/rt/amass --smplh ${IX_TMP}/rt/smplh --index ${IX_TMP}/rt/index.csv -o ${IX_TMP}/rt/h3d -q
+  ${IX_PY} ${IX_AMASS_PY} compare ${IX_TMP}/rt/walk.npy ${IX_TMP}/rt/h3d/joints/000000.npy"
+  PASS_REGEX "bone directions: [0-9.e+-]+ deg \\(one-child joints\\), [0-9.]+ deg \\(pelvis/spine3 children\\): ok")

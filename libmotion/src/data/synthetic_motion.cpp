@@ -16,6 +16,7 @@
 #include "motion/core/error.h"
 #include "motion/core/skeleton.h"
 #include "motion/data/synthetic.h"
+#include "../core/rest_directions.h"
 #include "synthetic_internal.h"
 
 namespace motion {
@@ -65,16 +66,15 @@ Vector3d mirror_x(Vector3d v, int side) {
 }
 Vector3d heading_dir(double yaw) { return Vector3d(std::sin(yaw), 0, std::cos(yaw)); }
 
-// Rest directions of the natural standing pose in the body frame (left side; the right side
-// is the mirror image). They follow the SMPL rest pose roughly.
-const Vector3d kDirHip(0.58, -0.81, -0.03);
-const Vector3d kDirSpine1(0.0, 0.96, -0.28);
-const Vector3d kDirSpine2(0.0, 0.98, 0.19);
-const Vector3d kDirSpine3(0.0, 1.0, 0.05);
-const Vector3d kDirNeck(0.0, 0.99, -0.15);
-const Vector3d kDirHead(0.0, 0.87, 0.49);
-const Vector3d kDirCollar(0.53, 0.84, -0.14);
-const Vector3d kDirShoulder(0.93, 0.34, -0.14);
+// Rest directions of the natural standing pose (kDirHip, kDirSpine1, ...): core/rest_directions.h.
+using detail::kDirCollar;
+using detail::kDirHead;
+using detail::kDirHip;
+using detail::kDirNeck;
+using detail::kDirShoulder;
+using detail::kDirSpine1;
+using detail::kDirSpine2;
+using detail::kDirSpine3;
 
 const Skeleton& skel() { return Skeleton::t2m(); }
 double bone(int j) { return skel().bone_lengths[j]; }
