@@ -67,11 +67,23 @@ if(BIPO_FUZZ)
 endif()
 
 list(APPEND CMAKE_MODULE_PATH ${PROJECT_SOURCE_DIR}/cmake)
+include(GNUInstallDirs)
 include(BipoHelpers)
+# Installed layout (cmake/BipoInstall.cmake): the shipped models go to <prefix>/share/bipo-motion/models,
+# where the installed tools find them relative to their own location (bipo/model_paths.h).
+set(BIPO_INSTALL_MODELSDIR ${CMAKE_INSTALL_DATADIR}/bipo-motion/models)
+set(BIPO_INSTALL_FULL_MODELSDIR ${CMAKE_INSTALL_PREFIX}/${BIPO_INSTALL_MODELSDIR})
+# Installed tools keep the run paths of libraries outside the system folders (a LibTorch
+# unpacked somewhere, for instance).
+if(NOT DEFINED CMAKE_INSTALL_RPATH_USE_LINK_PATH)
+  set(CMAKE_INSTALL_RPATH_USE_LINK_PATH ON)
+endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(fmt REQUIRED)
 find_package(ZLIB REQUIRED)
+# ICU: Unicode normalization, case mapping and character classes for libmotion's CLIP tokenizer.
+find_package(ICU REQUIRED COMPONENTS uc data)
 find_package(HDF5 REQUIRED COMPONENTS C)
 find_package(Threads REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
@@ -91,6 +103,7 @@ endif()
 if(BIPO_BUILD_APPS)
   add_subdirectory(apps)
 endif()
+include(BipoInstall)
 if(BIPO_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
@@ -117,4 +130,5 @@ message(STATUS "  bench           : ${BIPO_BUILD_BENCH}")
 message(STATUS "  sanitizers      : ${BIPO_SANITIZE}")
 message(STATUS "  fuzz targets    : ${BIPO_FUZZ}")
 message(STATUS "  test data       : ${BIPO_TEST_DATA_DEFAULT} (override with $BIPO_TEST_DATA)")
+message(STATUS "  install prefix  : ${CMAKE_INSTALL_PREFIX} (models: ${BIPO_INSTALL_MODELSDIR})")
 message(STATUS "")

@@ -1,7 +1,8 @@
 # libbipo: inference. Every translation unit here may include torch; the PCH keeps that cheap.
 file(GLOB BIPO_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 add_library(bipo STATIC ${BIPO_SOURCES})
-target_include_directories(bipo PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(bipo PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+                                       $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(bipo PUBLIC motion ${TORCH_LIBRARIES} fmt::fmt)
 # c10d (bipo/dist.h) is in libtorch_cpu; its Gloo headers come from libgloo-dev.
 find_library(BIPO_GLOO_LIBRARY gloo)
@@ -26,7 +27,9 @@ if(BIPO_TRAIN_SOURCES)
   target_precompile_headers(bipo_train REUSE_FROM bipo_pch)
 endif()
 
-# Where make_text_encoder("builtin") finds the shipped weights unless $BIPO_MODELS_DIR is set.
+# Where default_models_dir() (bipo/model_paths.h) looks unless $BIPO_MODELS_DIR is set: beside the
+# running executable in the installed layout, this source tree's models/, the configured prefix.
 # (A per-file definition, so that the library's precompiled header stays as it is.)
-set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/text_encoder.cpp ${CMAKE_CURRENT_SOURCE_DIR}/src/model.cpp PROPERTIES
-  COMPILE_DEFINITIONS BIPO_MODELS_DIR_DEFAULT="${PROJECT_SOURCE_DIR}/models")
+file(RELATIVE_PATH BIPO_MODELS_FROM_BIN "${CMAKE_INSTALL_FULL_BINDIR}" "${BIPO_INSTALL_FULL_MODELSDIR}")
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/model_paths.cpp PROPERTIES
+  COMPILE_DEFINITIONS "BIPO_MODELS_DIR_DEFAULT=\"${PROJECT_SOURCE_DIR}/models\";BIPO_MODELS_DIR_FROM_EXE=\"${BIPO_MODELS_FROM_BIN}\";BIPO_MODELS_DIR_INSTALLED=\"${BIPO_INSTALL_FULL_MODELSDIR}\"")

@@ -67,3 +67,6 @@ if(RENDER_TEST_SOURCES)
   target_include_directories(render_tests SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
   catch_discover_tests(render_tests TEST_PREFIX "render/" PROPERTIES SKIP_RETURN_CODE ${BIPO_SKIP_CODE})
 endif()
+
+# Installing: a temporary prefix used by a project of its own (tests/install/).
+add_subdirectory(install)

@@ -8,21 +8,9 @@
 #include "bipo/error.h"
 #include "bipo/state_dict.h"
 
-#ifndef BIPO_MODELS_DIR_DEFAULT
-#define BIPO_MODELS_DIR_DEFAULT "models"
-#endif
-
 namespace fs = std::filesystem;
 
 namespace bipo {
-
-std::string default_models_dir() {
-  const char* env = std::getenv("BIPO_MODELS_DIR");
-  return env && *env ? env : BIPO_MODELS_DIR_DEFAULT;
-}
-std::string default_model_path() { return (fs::path(default_models_dir()) / "bipo.safetensors").string(); }
-std::string default_tokenizer_path() { return (fs::path(default_models_dir()) / "tokenizer.tok").string(); }
-std::string default_evaluator_path() { return (fs::path(default_models_dir()) / "evaluator.safetensors").string(); }
 
 std::string Model::text_encoder() const {
   const auto it = meta.find("text_encoder");

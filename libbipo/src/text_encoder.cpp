@@ -9,10 +9,6 @@
 #include "bipo/error.h"
 #include "motion/text/clip_tokenizer.h"
 
-#ifndef BIPO_MODELS_DIR_DEFAULT
-#define BIPO_MODELS_DIR_DEFAULT "models"
-#endif
-
 namespace bipo {
 namespace {
 
@@ -121,12 +117,6 @@ std::string file_hash(const std::string& path) {
   char hex[17];
   std::snprintf(hex, sizeof(hex), "%016llx", static_cast<unsigned long long>(h));
   return hex;
-}
-
-std::string default_builtin_text_path() {
-  const char* env = std::getenv("BIPO_MODELS_DIR");
-  const std::string dir = env && *env ? env : BIPO_MODELS_DIR_DEFAULT;
-  return (std::filesystem::path(dir) / "builtin_text.safetensors").string();
 }
 
 std::unique_ptr<TextEncoder> make_text_encoder(const std::string& spec,

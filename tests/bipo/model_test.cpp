@@ -122,3 +122,18 @@ TEST_CASE("default model paths follow BIPO_MODELS_DIR", "[model]") {
   CHECK_THROWS_WITH(load_model(""), Catch::Contains("no default model '/somewhere/models/bipo.safetensors'"));
   unsetenv("BIPO_MODELS_DIR");
 }
+
+TEST_CASE("default models folder without BIPO_MODELS_DIR is the source tree's here", "[model]") {
+  // This test binary is not in the installed layout (<exe>/../share/bipo-motion/models), so the
+  // models/ folder of the source tree it was built from is used (tests/install checks the
+  // installed layout). An empty BIPO_MODELS_DIR counts as unset.
+  const std::string src = bipo_test::source_dir() + "/models";
+  if (!fs::is_directory(src)) bipo_test::skip("no models/ in this source tree");
+  unsetenv("BIPO_MODELS_DIR");
+  CHECK(default_models_dir() == src);
+  CHECK(default_builtin_text_path() == src + "/builtin_text.safetensors");
+  CHECK(default_evaluator_path() == src + "/evaluator.safetensors");
+  setenv("BIPO_MODELS_DIR", "", 1);
+  CHECK(default_models_dir() == src);
+  unsetenv("BIPO_MODELS_DIR");
+}

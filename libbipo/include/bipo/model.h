@@ -15,18 +15,14 @@
 #include <memory>
 #include <string>
 
+#include "bipo/model_paths.h"
 #include "bipo/text_encoder.h"
 #include "bipo/tokenizer.h"
 #include "bipo/transformer.h"
 
 namespace bipo {
 
-// $BIPO_MODELS_DIR if set, else the models/ folder of the source tree this library was built from.
-std::string default_models_dir();
-// <models>/bipo.safetensors, <models>/tokenizer.tok, <models>/evaluator.safetensors.
-std::string default_model_path();
-std::string default_tokenizer_path();
-std::string default_evaluator_path();
+// default_models_dir(), default_model_path(), ...: bipo/model_paths.h.
 
 struct Model {
   std::string path;                      // the transformer file

@@ -6,6 +6,7 @@
 #include <torch/torch.h>
 
 #include "bipo/device.h"
+#include "bipo/model_paths.h"
 
 #include <memory>
 #include <string>
@@ -35,8 +36,6 @@ std::unique_ptr<TextEncoder> make_text_encoder(const std::string& spec,
 // Devices are parsed by bipo::parse_device (bipo/device.h), "auto" included.
 // 64-bit FNV-1a of a file's bytes, as 16 hex digits (bipo::Error naming an unreadable file).
 std::string file_hash(const std::string& path);
-// The default built-in weights: $BIPO_MODELS_DIR/builtin_text.safetensors if that variable is set,
-// else the models/ folder of the source tree this library was built from.
-std::string default_builtin_text_path();
+// The default built-in weights: default_builtin_text_path() of bipo/model_paths.h.
 
 }  // namespace bipo
