@@ -43,9 +43,15 @@ std::string default_models_dir() {
   return BIPO_MODELS_DIR_DEFAULT;
 }
 
-std::string default_model_path() { return (fs::path(default_models_dir()) / "bipo.safetensors").string(); }
-std::string default_tokenizer_path() { return (fs::path(default_models_dir()) / "tokenizer.tok").string(); }
-std::string default_evaluator_path() { return (fs::path(default_models_dir()) / "evaluator.safetensors").string(); }
+std::string default_model_path() {
+  return (fs::path(default_models_dir()) / "bipo.safetensors").string();
+}
+std::string default_tokenizer_path() {
+  return (fs::path(default_models_dir()) / "tokenizer.tok").string();
+}
+std::string default_evaluator_path() {
+  return (fs::path(default_models_dir()) / "evaluator.safetensors").string();
+}
 std::string default_builtin_text_path() {
   return (fs::path(default_models_dir()) / "builtin_text.safetensors").string();
 }

@@ -34,6 +34,8 @@ endif()
 set(IX_AMASS_PY ${CMAKE_CURRENT_SOURCE_DIR}/apps/amass_export.py)
 bipo_app_test(export/amass_bad_betas COMMAND sh -c "motion-export - --betas 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 -o ${IX_TMP}/x.npz || echo failed-ok"
   PASS_REGEX "motion-export: error: --betas: At Most 16 required but received 17.*failed-ok")
+bipo_app_test(export/amass_missing_body_model COMMAND sh -c "motion-export - --body-model ${IX_TMP}/nope/model.npz -o ${IX_TMP}/x.npz || echo failed-ok"
+  PASS_REGEX "motion-export: error: --body-model: File does not exist: .*nope/model.npz \\(see --help\\)\nfailed-ok")
 bipo_app_test(export/amass_kit_rejected COMMAND sh -c
   "${IX_PY} ${IX_AMASS_PY} kit-joints ${IX_TMP}/kit.npy 2>/dev/null || exit 77\n(motion-export ${IX_TMP}/kit.npy -o ${IX_TMP}/kit.npz || echo failed-ok) && (test -e ${IX_TMP}/kit.npz || echo no-output)"
   PASS_REGEX "expected the 22-joint t2m skeleton \\(SMPL's body\\), got 'kit' \\(21 joints\\)\nfailed-ok\nno-output")

@@ -5,9 +5,9 @@
 #include <Eigen/Geometry>
 #include <cmath>
 
+#include "../core/rest_directions.h"
 #include "motion/core/error.h"
 #include "motion/io/npz_write.h"
-#include "../core/rest_directions.h"
 
 namespace motion {
 namespace {
@@ -16,8 +16,9 @@ using Vec3 = Eigen::Vector3d;
 
 void check_t2m(const Skeleton& skel, const char* what) {
   if (skel.n_joints != kSmplBodyJoints || skel.name != "t2m")
-    throw Error(fmt::format("{}: expected the 22-joint t2m skeleton (SMPL's body), got '{}' ({} joints)",
-                            what, skel.name, skel.n_joints));
+    throw Error(
+        fmt::format("{}: expected the 22-joint t2m skeleton (SMPL's body), got '{}' ({} joints)",
+                    what, skel.name, skel.n_joints));
 }
 
 // Axis-angle of a unit quaternion, angle in [0, pi].
@@ -59,13 +60,15 @@ BodyModel skeleton_body_model(const Skeleton& skel) {
   // and the feet forward as the skeleton's raw offsets.
   const Vec3 left_arm = Vec3::UnitX(), down = -Vec3::UnitY(), fwd = Vec3::UnitZ();
   const Vec3 mx(-1, 1, 1);  // right side: mirror x
-  const std::vector<Vec3> dir = {
-      Vec3::Zero(),     kDirHip,          kDirHip.cwiseProduct(mx),      kDirSpine1,
-      down,             down,             kDirSpine2,                    down,
-      down,             kDirSpine3,       fwd,                           fwd,
-      kDirNeck,         kDirCollar,       kDirCollar.cwiseProduct(mx),   kDirHead,
-      kDirShoulder,     kDirShoulder.cwiseProduct(mx),                   left_arm,
-      -left_arm,        left_arm,         -left_arm};
+  // clang-format off
+  const std::vector<Vec3> dir = {  // by t2m joint index
+      Vec3::Zero(),  kDirHip,       kDirHip.cwiseProduct(mx),      kDirSpine1,                  //  0..3
+      down,          down,          kDirSpine2,                    down,                        //  4..7
+      down,          kDirSpine3,    fwd,                           fwd,                         //  8..11
+      kDirNeck,      kDirCollar,    kDirCollar.cwiseProduct(mx),   kDirHead,                    // 12..15
+      kDirShoulder,  kDirShoulder.cwiseProduct(mx), left_arm,      -left_arm,                   // 16..19
+      left_arm,      -left_arm};                                                                // 20..21
+  // clang-format on
   BodyModel m;
   m.parents = skel.parents;
   m.joint_template = DoubleArray({kSmplBodyJoints, 3});
@@ -80,9 +83,11 @@ BodyModel skeleton_body_model(const Skeleton& skel) {
 
 void SmplExportOptions::validate() const {
   if (betas.size() > static_cast<size_t>(kAmassBetas))
-    throw Error(fmt::format("SMPL export: expected at most {} betas, got {}", kAmassBetas, betas.size()));
+    throw Error(
+        fmt::format("SMPL export: expected at most {} betas, got {}", kAmassBetas, betas.size()));
   for (size_t i = 0; i < betas.size(); ++i)
-    if (!std::isfinite(betas[i])) throw Error(fmt::format("SMPL export: beta {} is {}", i, betas[i]));
+    if (!std::isfinite(betas[i]))
+      throw Error(fmt::format("SMPL export: beta {} is {}", i, betas[i]));
   if (gender != "male" && gender != "female" && gender != "neutral")
     throw Error(fmt::format("SMPL export: gender '{}' (expected male, female or neutral)", gender));
 }
@@ -93,12 +98,13 @@ DoubleArray smpl_rest_joints(const Skeleton& skel, const SmplExportOptions& opt)
   if (!opt.body_model) return skeleton_body_model(skel).rest_joints({});
   const BodyModel& bm = *opt.body_model;
   if (bm.n_joints() < kSmplBodyJoints)
-    throw Error(fmt::format("SMPL export: body model has {} joints, expected at least {}", bm.n_joints(),
-                            kSmplBodyJoints));
+    throw Error(fmt::format("SMPL export: body model has {} joints, expected at least {}",
+                            bm.n_joints(), kSmplBodyJoints));
   for (int j = 0; j < kSmplBodyJoints; ++j)
     if (bm.parents[j] != skel.parents[j])
-      throw Error(fmt::format("SMPL export: body model joint {} has parent {}, expected {} (SMPL's tree)", j,
-                              bm.parents[j], skel.parents[j]));
+      throw Error(
+          fmt::format("SMPL export: body model joint {} has parent {}, expected {} (SMPL's tree)",
+                      j, bm.parents[j], skel.parents[j]));
   const DoubleArray all = bm.rest_joints(opt.betas);
   DoubleArray rest({kSmplBodyJoints, 3});
   rest.data.assign(all.data.begin(), all.data.begin() + kSmplBodyJoints * 3);
@@ -108,9 +114,12 @@ DoubleArray smpl_rest_joints(const Skeleton& skel, const SmplExportOptions& opt)
 SmplMotion solve_smpl(const Skeleton& skel, const DoubleArray& joints, double fps,
                       const SmplExportOptions& opt, PoseTrack* track_out) {
   const DoubleArray rest_joints = smpl_rest_joints(skel, opt);
-  if (joints.ndim() != 3 || joints.dim(1) != kSmplBodyJoints || joints.dim(2) != 3 || joints.dim(0) < 1)
-    throw Error("SMPL export: expected joints [T, 22, 3] with T >= 1, got " + shape_str(joints.shape));
-  if (!(fps > 0) || !std::isfinite(fps)) throw Error(fmt::format("SMPL export: frame rate {} (expected > 0)", fps));
+  if (joints.ndim() != 3 || joints.dim(1) != kSmplBodyJoints || joints.dim(2) != 3 ||
+      joints.dim(0) < 1)
+    throw Error("SMPL export: expected joints [T, 22, 3] with T >= 1, got " +
+                shape_str(joints.shape));
+  if (!(fps > 0) || !std::isfinite(fps))
+    throw Error(fmt::format("SMPL export: frame rate {} (expected > 0)", fps));
   const int64_t T = joints.dim(0);
   DoubleArray ours = joints;
   if (opt.in_place)
@@ -136,7 +145,8 @@ SmplMotion solve_smpl(const Skeleton& skel, const DoubleArray& joints, double fp
       for (int c = 0; c < 3; ++c) m.poses.data[t * kSmplhPoseDim + j * 3 + c] = aa[c];
     }
     // SMPL turns the root about the rest root joint: root = rest root + trans.
-    for (int c = 0; c < 3; ++c) m.trans.data[t * 3 + c] = track.root_pos.data[t * 3 + c] - rest_joints.data[c];
+    for (int c = 0; c < 3; ++c)
+      m.trans.data[t * 3 + c] = track.root_pos.data[t * 3 + c] - rest_joints.data[c];
   }
   m.betas.assign(kAmassBetas, 0.0);
   for (size_t i = 0; i < opt.betas.size(); ++i) m.betas[i] = opt.betas[i];
@@ -152,8 +162,9 @@ void check_motion(const SmplMotion& m, const std::string& path) {
   const int64_t T = m.poses.ndim() == 2 ? m.poses.dim(0) : -1;
   if (m.poses.ndim() != 2 || m.poses.dim(1) != kSmplhPoseDim || m.trans.shape != Shape{T, 3} ||
       m.betas.size() != static_cast<size_t>(kAmassBetas))
-    throw Error(fmt::format("'{}': expected poses [T, 156], trans [T, 3] and 16 betas, got {}, {} and {}", path,
-                            shape_str(m.poses.shape), shape_str(m.trans.shape), m.betas.size()));
+    throw Error(
+        fmt::format("'{}': expected poses [T, 156], trans [T, 3] and 16 betas, got {}, {} and {}",
+                    path, shape_str(m.poses.shape), shape_str(m.trans.shape), m.betas.size()));
 }
 
 }  // namespace
@@ -174,7 +185,8 @@ void write_smpl_params_npz(const std::string& path, const SmplMotion& m) {
   const int64_t T = m.poses.dim(0);
   DoubleArray pose({T, kSmplPoseDim});
   for (int64_t t = 0; t < T; ++t)
-    for (int k = 0; k < kSmplBodyJoints * 3; ++k) pose.data[t * kSmplPoseDim + k] = m.poses.data[t * kSmplhPoseDim + k];
+    for (int k = 0; k < kSmplBodyJoints * 3; ++k)
+      pose.data[t * kSmplPoseDim + k] = m.poses.data[t * kSmplhPoseDim + k];
   NpzWriter w;
   w.add("pose", pose);
   w.add("trans", m.trans);

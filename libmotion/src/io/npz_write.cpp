@@ -40,7 +40,8 @@ constexpr uint16_t kDosTime = 0, kDosDate = (0 << 9) | (1 << 5) | 1;
 
 void NpzWriter::add_image(const std::string& key, std::vector<uint8_t> npy) {
   if (key.empty() || key.find('/') != std::string::npos || key.find('\0') != std::string::npos)
-    throw Error(fmt::format("npz: bad array name '{}' (expected a non-empty name without '/')", key));
+    throw Error(
+        fmt::format("npz: bad array name '{}' (expected a non-empty name without '/')", key));
   const std::string name = key + ".npy";
   for (const auto& e : entries_)
     if (e.first == name) throw Error(fmt::format("npz: array '{}' added twice", key));
@@ -69,8 +70,9 @@ std::vector<uint8_t> NpzWriter::encode() const {
   constexpr uint64_t kMax = std::numeric_limits<uint32_t>::max();
   for (const auto& [name, data] : entries_) {
     if (data.size() >= kMax || out.size() >= kMax)
-      throw Error(fmt::format("npz: entry '{}' ({} bytes at offset {}) needs ZIP64, which is not written",
-                              name, data.size(), out.size()));
+      throw Error(
+          fmt::format("npz: entry '{}' ({} bytes at offset {}) needs ZIP64, which is not written",
+                      name, data.size(), out.size()));
     const uint32_t offset = static_cast<uint32_t>(out.size()), crc = crc_of(data);
     const uint32_t n = static_cast<uint32_t>(data.size());
     put32(out, 0x04034b50);
@@ -88,13 +90,14 @@ std::vector<uint8_t> NpzWriter::encode() const {
     central.insert(central.end(), name.begin(), name.end());
   }
   if (out.size() >= kMax || entries_.size() >= 0xffff)
-    throw Error(fmt::format("npz: {} entries, {} bytes need ZIP64, which is not written", entries_.size(),
-                            out.size()));
+    throw Error(fmt::format("npz: {} entries, {} bytes need ZIP64, which is not written",
+                            entries_.size(), out.size()));
   const uint32_t cd_offset = static_cast<uint32_t>(out.size());
   out.insert(out.end(), central.begin(), central.end());
   put32(out, 0x06054b50);
   put16(out, 0), put16(out, 0);
-  put16(out, static_cast<uint32_t>(entries_.size())), put16(out, static_cast<uint32_t>(entries_.size()));
+  put16(out, static_cast<uint32_t>(entries_.size())),
+      put16(out, static_cast<uint32_t>(entries_.size()));
   put32(out, static_cast<uint32_t>(central.size())), put32(out, cd_offset), put16(out, 0);
   return out;
 }

@@ -15,19 +15,23 @@
 int main() {
   try {
     const motion::Skeleton& skel = motion::Skeleton::t2m();
-    const motion::DoubleArray joints =
-        motion::synth::generate_joints(motion::synth::sample_clip(motion::synth::Family::kWalk, 1, 2.0));
+    const motion::DoubleArray joints = motion::synth::generate_joints(
+        motion::synth::sample_clip(motion::synth::Family::kWalk, 1, 2.0));
     const motion::DoubleArray feats = motion::extract_features(joints);
     const motion::DoubleArray back = motion::recover_joints(feats);
-    const motion::SmplMotion smpl = motion::solve_smpl(skel, joints, skel.fps, motion::SmplExportOptions{});
-    std::printf("motion: %lld frames, %lld features, recovered %lld joints, SMPL-H poses (%lld, %lld)\n",
-                static_cast<long long>(joints.dim(0)), static_cast<long long>(feats.dim(1)),
-                static_cast<long long>(back.dim(1)), static_cast<long long>(smpl.poses.dim(0)),
-                static_cast<long long>(smpl.poses.dim(1)));
+    const motion::SmplMotion smpl =
+        motion::solve_smpl(skel, joints, skel.fps, motion::SmplExportOptions{});
+    std::printf(
+        "motion: %lld frames, %lld features, recovered %lld joints, SMPL-H poses (%lld, %lld)\n",
+        static_cast<long long>(joints.dim(0)), static_cast<long long>(feats.dim(1)),
+        static_cast<long long>(back.dim(1)), static_cast<long long>(smpl.poses.dim(0)),
+        static_cast<long long>(smpl.poses.dim(1)));
 #ifdef DOWNSTREAM_WITH_BIPO
     const bool have = std::filesystem::exists(bipo::default_model_path());
-    std::printf("bipo: default models %s (%s)\n", have ? "found" : "missing", bipo::default_models_dir().c_str());
-    if (!std::filesystem::exists(std::filesystem::path(BIPO_MOTION_MODELS_DIR) / "bipo.safetensors"))
+    std::printf("bipo: default models %s (%s)\n", have ? "found" : "missing",
+                bipo::default_models_dir().c_str());
+    if (!std::filesystem::exists(std::filesystem::path(BIPO_MOTION_MODELS_DIR) /
+                                 "bipo.safetensors"))
       throw bipo::Error("no bipo.safetensors in the installed models '" BIPO_MOTION_MODELS_DIR "'");
     std::printf("bipo: installed models ok\n");
 #endif

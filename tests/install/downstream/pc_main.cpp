@@ -10,7 +10,8 @@
 int main(int argc, char** argv) {
   if (argc != 2) return 2;
   try {
-    const auto joints = motion::synth::generate_joints(motion::synth::sample_clip(motion::synth::Family::kJump, 2, 1.5));
+    const auto joints = motion::synth::generate_joints(
+        motion::synth::sample_clip(motion::synth::Family::kJump, 2, 1.5));
     const motion::DoubleArray feats = motion::extract_features(joints);
     motion::write_npy(argv[1], feats);
     const motion::DoubleArray back = motion::read_npy_f64(argv[1]);

@@ -13,35 +13,16 @@
 #include "motion/io/npy.h"
 #include "motion/data/synthetic.h"
 #include "test_data.h"
+#include "test_body_model.h"
 #include "test_zip.h"
 
 using namespace motion;
 using namespace test_zip;
+using test_body_model::rest_pose_amass;
+using test_body_model::write_body_model;
 namespace fs = std::filesystem;
 
 namespace {
-
-// A 22-joint "SMPL-H" whose rest joints are a synthetic standing pose in AMASS axes (Z up):
-// HumanML3D's (x, y, z) -> (x, z, y) then x -> -x brings it back to Y up, facing +Z.
-DoubleArray rest_pose_amass() {
-  const DoubleArray j = synth::generate_joints(synth::sample_clip(synth::Family::kClap, 1, 2.0));
-  DoubleArray r({22, 3});
-  for (int k = 0; k < 22; ++k) {
-    const double X = j.data[k * 3], Y = j.data[k * 3 + 1], Z = j.data[k * 3 + 2];
-    r.data[k * 3] = -X, r.data[k * 3 + 1] = Z, r.data[k * 3 + 2] = Y;
-  }
-  return r;
-}
-
-void write_body_model(const std::string& path, const DoubleArray& rest) {
-  DoubleArray jreg({22, 22}), sd({22, 3, 16});
-  for (int k = 0; k < 22; ++k) jreg.data[k * 22 + k] = 1.0;
-  const std::vector<int64_t> parents = {-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19};
-  IntArray kt({2, 22});
-  for (int k = 0; k < 22; ++k) kt.data[k] = parents[k] < 0 ? 4294967295LL : parents[k], kt.data[22 + k] = k;
-  fs::create_directories(fs::path(path).parent_path());
-  write_npz(path, {{"J_regressor", npy(jreg)}, {"v_template", npy(rest)}, {"shapedirs", npy(sd)}, {"kintree_table", npy(kt)}});
-}
 
 // A 60 fps sequence: the root walks along AMASS +y (HumanML3D's +Z), the left knee bends.
 void write_sequence(const std::string& path, int64_t T) {

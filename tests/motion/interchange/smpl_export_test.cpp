@@ -1,27 +1,27 @@
 #include "motion/interchange/smpl_export.h"
 
 #include <catch2/catch.hpp>
-
-#include <algorithm>
 #include <cmath>
-#include <filesystem>
 #include <random>
 
 #include "motion/core/error.h"
 #include "motion/data/amass.h"
 #include "motion/data/synthetic.h"
-#include "motion/io/npz_write.h"
 #include "motion/io/npy.h"
+#include "motion/io/npz_write.h"
 #include "motion/io/zip.h"
+#include "sample_clips.h"
+#include "test_body_model.h"
 #include "test_data.h"
 
 using namespace motion;
 
 namespace {
 
-const std::vector<int> kSmplhParents = {
-    -1, 0,  0,  0,  1,  2,  3,  4,  5,  6,  7,  8,  9,  9,  9,  12, 13, 14, 16, 17, 18, 19, 20, 22, 23, 20,
-    25, 26, 20, 28, 29, 20, 31, 32, 20, 34, 35, 21, 37, 38, 21, 40, 41, 21, 43, 44, 21, 46, 47, 21, 49, 50};
+const std::vector<int> kSmplhParents = {-1, 0,  0,  0,  1,  2,  3,  4,  5,  6,  7,  8,  9,
+                                        9,  9,  12, 13, 14, 16, 17, 18, 19, 20, 22, 23, 20,
+                                        25, 26, 20, 28, 29, 20, 31, 32, 20, 34, 35, 21, 37,
+                                        38, 21, 40, 41, 21, 43, 44, 21, 46, 47, 21, 49, 50};
 
 // Random SMPL-H parameters: body rotations up to ~1.2 rad about random axes, a drifting root.
 void random_params(int64_t T, uint64_t seed, int pose_dim, DoubleArray* poses, DoubleArray* trans) {
@@ -40,7 +40,8 @@ void random_params(int64_t T, uint64_t seed, int pose_dim, DoubleArray* poses, D
 // axis (j + k) % 3. J_regressor averages two vertices per joint (vertex 2j at the joint plus
 // d, vertex 2j + 1 minus d), so load_npz's regression is exercised.
 BodyModel make_smplh(const std::string& path) {
-  const DoubleArray frame = synth::generate_joints(synth::sample_clip(synth::Family::kClap, 1, 2.0));
+  const DoubleArray frame =
+      synth::generate_joints(synth::sample_clip(synth::Family::kClap, 1, 2.0));
   const int J = 52, V = 2 * J, B = 16;
   std::vector<double> joints(J * 3);
   for (int k = 0; k < 22; ++k) {
@@ -88,7 +89,8 @@ DoubleArray read_back(const std::string& path, const BodyModel& bm, int pose_col
   if (pose_cols < kSmplhPoseDim) {  // a 22-joint model takes the body columns only
     DoubleArray p({s.poses.dim(0), pose_cols});
     for (int64_t t = 0; t < p.dim(0); ++t)
-      for (int k = 0; k < pose_cols; ++k) p.data[t * pose_cols + k] = s.poses.data[t * kSmplhPoseDim + k];
+      for (int k = 0; k < pose_cols; ++k)
+        p.data[t * pose_cols + k] = s.poses.data[t * kSmplhPoseDim + k];
     s.poses = p;
   }
   const DoubleArray pose_data = amass_to_pose(s, bm, bm);
@@ -134,7 +136,8 @@ TEST_CASE("AMASS axes map is its own inverse and turns Y up into Z up", "[smpl_e
   const DoubleArray a = swap_amass_axes(p);
   CHECK(a.data == std::vector<double>{-1, 3, 2, 4, 6, 5});
   CHECK(swap_amass_axes(a).data == p.data);
-  CHECK_THROWS_WITH(swap_amass_axes(DoubleArray({2, 4})), Catch::Contains("expected points [..., 3], got (2, 4)"));
+  CHECK_THROWS_WITH(swap_amass_axes(DoubleArray({2, 4})),
+                    Catch::Contains("expected points [..., 3], got (2, 4)"));
 }
 
 TEST_CASE("skeleton body model is the t2m T-pose", "[smpl_export]") {
@@ -143,18 +146,23 @@ TEST_CASE("skeleton body model is the t2m T-pose", "[smpl_export]") {
   REQUIRE(m.n_joints() == 22);
   CHECK(m.parents == s.parents);
   const DoubleArray r = m.rest_joints({});
-  auto at = [&](int j) { return Eigen::Vector3d(r.data[j * 3], r.data[j * 3 + 1], r.data[j * 3 + 2]); };
+  auto at = [&](int j) {
+    return Eigen::Vector3d(r.data[j * 3], r.data[j * 3 + 1], r.data[j * 3 + 2]);
+  };
   CHECK(at(0).norm() == 0.0);
-  for (int j = 1; j < 22; ++j) CHECK((at(j) - at(s.parents[j])).norm() == Approx(s.bone_lengths[j]).margin(1e-12));
+  for (int j = 1; j < 22; ++j)
+    CHECK((at(j) - at(s.parents[j])).norm() == Approx(s.bone_lengths[j]).margin(1e-12));
   // Left arm out along +x, right along -x, head above the pelvis.
   CHECK((at(20) - at(16)).normalized().x() == Approx(1.0));
   CHECK((at(21) - at(17)).normalized().x() == Approx(-1.0));
   CHECK(at(15).y() > 0.4);
-  CHECK_THROWS_WITH(skeleton_body_model(Skeleton::kit()), Catch::Contains("expected the 22-joint t2m skeleton") &&
-                                                              Catch::Contains("got 'kit' (21 joints)"));
+  CHECK_THROWS_WITH(skeleton_body_model(Skeleton::kit()),
+                    Catch::Contains("expected the 22-joint t2m skeleton") &&
+                        Catch::Contains("got 'kit' (21 joints)"));
 }
 
-TEST_CASE("AMASS export round-trips our rest skeleton's joints through the AMASS reader", "[smpl_export][amass]") {
+TEST_CASE("AMASS export round-trips our rest skeleton's joints through the AMASS reader",
+          "[smpl_export][amass]") {
   bipo_test::ScopedTempDir dir("smpl_export_ours");
   const Skeleton& s = Skeleton::t2m();
   const BodyModel ours = skeleton_body_model(s);
@@ -204,20 +212,38 @@ TEST_CASE("AMASS export with a body model round-trips bone directions", "[smpl_e
     CHECK(seq.betas[1] == -1.0);
     CHECK(seq.betas[15] == 0.0);
     const DoubleArray back = read_back(dir / "clip.npz", bm, 156);
-    INFO("positions " << max_position_error(back, joints) << " m, bones " << max_bone_angle_deg(back, joints, false)
-                      << " deg, triads " << max_bone_angle_deg(back, joints, true) << " deg");
+    INFO("positions " << max_position_error(back, joints) << " m, bones "
+                      << max_bone_angle_deg(back, joints, false) << " deg, triads "
+                      << max_bone_angle_deg(back, joints, true) << " deg");
+    CHECK(max_bone_angle_deg(back, joints, false) < 1e-3);
+    CHECK(max_bone_angle_deg(back, joints, true) < 1e-3);
+    CHECK(max_position_error(back, joints) < 1e-4);
+  }
+  SECTION("the 22-joint model of the HumanML3D build test (Z-up rest): exact") {
+    test_body_model::write_body_model(dir / "h3d/model.npz", test_body_model::rest_pose_amass());
+    const BodyModel h3d = BodyModel::load_npz(dir / "h3d/model.npz");
+    DoubleArray poses, trans;
+    random_params(25, 5, 66, &poses, &trans);
+    const DoubleArray joints = swap_amass_axes(h3d.posed_joints(poses, trans, {}));
+    SmplExportOptions opt;
+    opt.body_model = &h3d;
+    write_amass_npz(dir / "h3d.npz", solve_smpl(s, joints, 20.0, opt));
+    const DoubleArray back = read_back(dir / "h3d.npz", h3d, 66);
     CHECK(max_bone_angle_deg(back, joints, false) < 1e-3);
     CHECK(max_bone_angle_deg(back, joints, true) < 1e-3);
     CHECK(max_position_error(back, joints) < 1e-4);
   }
   SECTION("a synthetic walk (other proportions): every bone of a one-child joint exact") {
-    const DoubleArray joints = synth::generate_joints(synth::sample_clip(synth::Family::kWalk, 3, 3.0));
+    const DoubleArray joints =
+        synth::generate_joints(synth::sample_clip(synth::Family::kWalk, 3, 3.0));
     SmplExportOptions opt;
     opt.body_model = &bm;
     write_amass_npz(dir / "walk.npz", solve_smpl(s, joints, 20.0, opt));
     const DoubleArray back = read_back(dir / "walk.npz", bm, 156);
-    const double other = max_bone_angle_deg(back, joints, false), branch = max_bone_angle_deg(back, joints, true);
-    INFO("bones of one-child joints " << other << " deg, pelvis/spine3 children " << branch << " deg");
+    const double other = max_bone_angle_deg(back, joints, false),
+                 branch = max_bone_angle_deg(back, joints, true);
+    INFO("bones of one-child joints " << other << " deg, pelvis/spine3 children " << branch
+                                      << " deg");
     CHECK(other < 1.0);
     // The pelvis and spine3 triads are a best fit, between rest proportions that differ.
     CHECK(branch < 5.0);
@@ -225,18 +251,14 @@ TEST_CASE("AMASS export with a body model round-trips bone directions", "[smpl_e
 }
 
 TEST_CASE("AMASS export of HumanML3D sample clips", "[smpl_export][amass][data]") {
-  const std::string dir = bipo_test::data_path("humanml3d-samples/new_joints");
-  std::vector<std::string> clips;
-  for (const auto& e : std::filesystem::directory_iterator(dir))
-    if (e.path().extension() == ".npy") clips.push_back(e.path().string());
-  std::sort(clips.begin(), clips.end());
+  const std::vector<sample_clips::Clip> clips = sample_clips::load_all();
   REQUIRE(!clips.empty());
   bipo_test::ScopedTempDir tmp("smpl_export_samples");
   const Skeleton& s = Skeleton::t2m();
   const BodyModel ours = skeleton_body_model(s);
   const BodyModel bm = make_smplh(tmp / "model.npz");
   for (const auto& clip : clips) {
-    const DoubleArray joints = read_npy_f64(clip);
+    const DoubleArray joints = sample_clips::to_double(clip.joints);
     write_amass_npz(tmp / "ours.npz", solve_smpl(s, joints, 20.0, SmplExportOptions{}));
     const DoubleArray back = read_back(tmp / "ours.npz", ours, 66);
     SmplExportOptions opt;
@@ -246,11 +268,13 @@ TEST_CASE("AMASS export of HumanML3D sample clips", "[smpl_export][amass][data]"
     // HumanML3D's new_joints carry the t2m bone lengths but their subject's SMPL hip and collar
     // directions, so only the pelvis/spine3 triads (and the positions below them) are approximate.
     const double pos = max_position_error(back, joints);
-    const double other = max_bone_angle_deg(back, joints, false), branch = max_bone_angle_deg(back, joints, true);
+    const double other = max_bone_angle_deg(back, joints, false),
+                 branch = max_bone_angle_deg(back, joints, true);
     const double other_bm = max_bone_angle_deg(back_bm, joints, false);
     const double branch_bm = max_bone_angle_deg(back_bm, joints, true);
-    INFO(clip << ": ours: positions " << pos << " m, bones " << other << " deg, triads " << branch
-              << " deg; body model: bones " << other_bm << " deg, triads " << branch_bm << " deg");
+    INFO(clip.id << ": ours: positions " << pos << " m, bones " << other << " deg, triads "
+                 << branch << " deg; body model: bones " << other_bm << " deg, triads " << branch_bm
+                 << " deg");
     CHECK(other < 1e-3);
     CHECK(other_bm < 1e-3);
     // Measured: triads 3.8 to 5.8 deg, positions 1.4 to 1.7 cm.
@@ -262,10 +286,12 @@ TEST_CASE("AMASS export of HumanML3D sample clips", "[smpl_export][amass][data]"
 
 TEST_CASE("SMPL export options and inputs are checked", "[smpl_export]") {
   const Skeleton& s = Skeleton::t2m();
-  const DoubleArray joints = synth::generate_joints(synth::sample_clip(synth::Family::kWalk, 3, 1.0));
+  const DoubleArray joints =
+      synth::generate_joints(synth::sample_clip(synth::Family::kWalk, 3, 1.0));
   SmplExportOptions opt;
   opt.gender = "other";
-  CHECK_THROWS_WITH(opt.validate(), Catch::Contains("gender 'other' (expected male, female or neutral)"));
+  CHECK_THROWS_WITH(opt.validate(),
+                    Catch::Contains("gender 'other' (expected male, female or neutral)"));
   opt = {};
   opt.betas.assign(17, 0.0);
   CHECK_THROWS_WITH(opt.validate(), Catch::Contains("expected at most 16 betas, got 17"));
@@ -275,8 +301,10 @@ TEST_CASE("SMPL export options and inputs are checked", "[smpl_export]") {
   opt = {};
   CHECK_THROWS_WITH(solve_smpl(s, DoubleArray({5, 21, 3}), 20.0, opt),
                     Catch::Contains("expected joints [T, 22, 3] with T >= 1, got (5, 21, 3)"));
-  CHECK_THROWS_WITH(solve_smpl(s, joints, 0.0, opt), Catch::Contains("frame rate 0 (expected > 0)"));
-  CHECK_THROWS_WITH(solve_smpl(Skeleton::kit(), joints, 20.0, opt), Catch::Contains("got 'kit' (21 joints)"));
+  CHECK_THROWS_WITH(solve_smpl(s, joints, 0.0, opt),
+                    Catch::Contains("frame rate 0 (expected > 0)"));
+  CHECK_THROWS_WITH(solve_smpl(Skeleton::kit(), joints, 20.0, opt),
+                    Catch::Contains("got 'kit' (21 joints)"));
   BodyModel bad = skeleton_body_model(s);
   bad.parents[13] = 12;
   opt.body_model = &bad;
@@ -286,12 +314,14 @@ TEST_CASE("SMPL export options and inputs are checked", "[smpl_export]") {
   small.parents = {-1, 0, 1};
   small.joint_template = DoubleArray({3, 3});
   opt.body_model = &small;
-  CHECK_THROWS_WITH(solve_smpl(s, joints, 20.0, opt), Catch::Contains("body model has 3 joints, expected at least 22"));
+  CHECK_THROWS_WITH(solve_smpl(s, joints, 20.0, opt),
+                    Catch::Contains("body model has 3 joints, expected at least 22"));
 }
 
 TEST_CASE("in-place export removes the horizontal root motion", "[smpl_export]") {
   const Skeleton& s = Skeleton::t2m();
-  const DoubleArray joints = synth::generate_joints(synth::sample_clip(synth::Family::kWalk, 3, 2.0));
+  const DoubleArray joints =
+      synth::generate_joints(synth::sample_clip(synth::Family::kWalk, 3, 2.0));
   SmplExportOptions opt;
   opt.in_place = true;
   const SmplMotion m = solve_smpl(s, joints, 20.0, opt);
@@ -307,7 +337,8 @@ TEST_CASE("in-place export removes the horizontal root motion", "[smpl_export]")
 TEST_CASE("SMPL params file holds the 24-joint pose, trans and 10 betas", "[smpl_export]") {
   bipo_test::ScopedTempDir dir("smpl_params");
   const Skeleton& s = Skeleton::t2m();
-  const DoubleArray joints = synth::generate_joints(synth::sample_clip(synth::Family::kWalk, 3, 1.0));
+  const DoubleArray joints =
+      synth::generate_joints(synth::sample_clip(synth::Family::kWalk, 3, 1.0));
   SmplExportOptions opt;
   opt.betas = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11};
   const SmplMotion m = solve_smpl(s, joints, 20.0, opt);
@@ -322,10 +353,12 @@ TEST_CASE("SMPL params file holds the 24-joint pose, trans and 10 betas", "[smpl
   const int64_t T = joints.dim(0);
   REQUIRE(pose.shape == Shape{T, 72});
   for (int64_t t = 0; t < T; ++t)
-    for (int k = 0; k < 72; ++k) REQUIRE(pose.data[t * 72 + k] == (k < 66 ? m.poses.data[t * 156 + k] : 0.0));
+    for (int k = 0; k < 72; ++k)
+      REQUIRE(pose.data[t * 72 + k] == (k < 66 ? m.poses.data[t * 156 + k] : 0.0));
   CHECK(array("trans").data == m.trans.data);
   CHECK(array("betas").data == std::vector<double>{1, 2, 3, 4, 5, 6, 7, 8, 9, 10});
   CHECK(array("mocap_framerate").data == std::vector<double>{20.0});
   CHECK(zip.find("gender.npy") != nullptr);
-  CHECK_THROWS_WITH(write_amass_npz(dir / "bad.npz", SmplMotion{}), Catch::Contains("bad.npz': expected poses [T, 156]"));
+  CHECK_THROWS_WITH(write_amass_npz(dir / "bad.npz", SmplMotion{}),
+                    Catch::Contains("bad.npz': expected poses [T, 156]"));
 }

@@ -54,7 +54,8 @@ TEST_CASE("npz writer rejects bad names and values", "[npz][zip]") {
   CHECK_THROWS_WITH(w.add("a", DoubleArray({1})), Catch::Contains("array 'a' added twice"));
   CHECK_THROWS_WITH(w.add("", DoubleArray({1})), Catch::Contains("bad array name ''"));
   CHECK_THROWS_WITH(w.add("x/y", DoubleArray({1})), Catch::Contains("bad array name 'x/y'"));
-  CHECK_THROWS_WITH(w.add_string("g", "m\xc3\xa4nnlich"), Catch::Contains("array 'g': non-ASCII string"));
+  CHECK_THROWS_WITH(w.add_string("g", "m\xc3\xa4nnlich"),
+                    Catch::Contains("array 'g': non-ASCII string"));
   // A failed write leaves no file behind.
   bipo_test::ScopedTempDir dir("npz_write_fail");
   CHECK_THROWS(w.write(dir / "missing/sub/x.npz"));

@@ -30,10 +30,10 @@
 
 namespace motion {
 
-constexpr int kSmplBodyJoints = 22;   // pelvis .. right_wrist, the t2m joints
-constexpr int kSmplhPoseDim = 156;    // AMASS poses: 52 joints x 3 (root 3, body 63, hands 90)
-constexpr int kSmplPoseDim = 72;      // SMPL pose: 24 joints x 3 (the 22 + two hand joints)
-constexpr int kAmassBetas = 16;       // AMASS betas length
+constexpr int kSmplBodyJoints = 22;  // pelvis .. right_wrist, the t2m joints
+constexpr int kSmplhPoseDim = 156;   // AMASS poses: 52 joints x 3 (root 3, body 63, hands 90)
+constexpr int kSmplPoseDim = 72;     // SMPL pose: 24 joints x 3 (the 22 + two hand joints)
+constexpr int kAmassBetas = 16;      // AMASS betas length
 
 // Our axes <-> AMASS axes: (x, y, z) -> (-x, z, y) on every point of `joints` [..., 3]. The map
 // is its own inverse. Throws motion::Error when the last dimension is not 3.
@@ -48,9 +48,9 @@ struct SmplExportOptions {
   // Rest joints from this body model (at least 22 joints whose first 22 parents are SMPL's);
   // nullptr: skeleton_body_model(skel). Not owned.
   const BodyModel* body_model = nullptr;
-  std::vector<double> betas;         // shape (at most 16); shapes the body model's rest joints
-  std::string gender = "neutral";    // "male", "female" or "neutral"
-  bool in_place = false;             // remove the root's horizontal (x, z) motion first
+  std::vector<double> betas;       // shape (at most 16); shapes the body model's rest joints
+  std::string gender = "neutral";  // "male", "female" or "neutral"
+  bool in_place = false;           // remove the root's horizontal (x, z) motion first
   // Throws motion::Error naming the field and the bad value.
   void validate() const;
 };

@@ -28,7 +28,9 @@ class NpzWriter {
   // Writes the archive atomically (temporary file + rename); "-" writes to stdout.
   void write(const std::string& path) const;
 
-  const std::vector<std::pair<std::string, std::vector<uint8_t>>>& entries() const { return entries_; }
+  const std::vector<std::pair<std::string, std::vector<uint8_t>>>& entries() const {
+    return entries_;
+  }
 
  private:
   void add_image(const std::string& key, std::vector<uint8_t> npy);
