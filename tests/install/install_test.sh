@@ -48,4 +48,5 @@ if [ -x "$p/$bindir/motion-generate" ]; then
   (cd "$t/elsewhere" && env -u BIPO_MODELS_DIR "$t/moved/$bindir/motion-generate" --text 'a person walks' \
      -o moved.bipo 2>&1 || true) | sed "s|$t|<tmp>|g"
 fi
+rm -rf "$p" "$t/moved"  # 70 MB of copies; the logs stay
 echo "install_test: ok"
