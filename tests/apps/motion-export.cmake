@@ -32,6 +32,8 @@ if(NOT IX_PY)
   set(IX_PY python3)
 endif()
 set(IX_AMASS_PY ${CMAKE_CURRENT_SOURCE_DIR}/apps/amass_export.py)
+bipo_app_test(export/help_amass_axes COMMAND motion-export --help
+  PASS_REGEX "AMASS and SMPL files are Z up, in AMASS's axes: our Y-up \\(x, y, z\\) is written as \\(-x, z, y\\).*--body-model.*--betas.*--gender")
 bipo_app_test(export/amass_bad_betas COMMAND sh -c "motion-export - --betas 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 -o ${IX_TMP}/x.npz || echo failed-ok"
   PASS_REGEX "motion-export: error: --betas: At Most 16 required but received 17.*failed-ok")
 bipo_app_test(export/amass_missing_body_model COMMAND sh -c "motion-export - --body-model ${IX_TMP}/nope/model.npz -o ${IX_TMP}/x.npz || echo failed-ok"
