@@ -2,6 +2,7 @@
 #include "motion/stream/record_stream.h"
 
 #include <catch2/catch.hpp>
+#include <fmt/format.h>
 
 #include <cstring>
 #include <filesystem>
@@ -132,9 +133,14 @@ TEST_CASE("record stream detects truncation at every byte", "[record]") {
     INFO("cut at " << n);
     CHECK_FALSE(read_error(cut).empty());
   }
-  // The message names the record and gives expected vs actual.
+  // The message names the record, gives expected vs actual, and the byte where the record starts:
+  // the stream of the records before it, less its 24-byte end marker.
   std::vector<uint8_t> cut(full.begin(), full.end() - 24 - 10);
-  CHECK_THAT(read_error(cut), Equals("'x.bipo': record 2: truncated payload: expected 32 bytes, got 22"));
+  auto before = golden_v1_records();
+  before.pop_back();
+  CHECK_THAT(read_error(cut), Equals(fmt::format("'x.bipo': record 2: truncated payload: expected 32 bytes, got 22 "
+                                                 "(the record starts at byte {} of the input)",
+                                                 encode_record_stream(before).size() - 24)));
   std::vector<uint8_t> no_end(full.begin(), full.end() - 24);
   CHECK_THAT(read_error(no_end), Contains("stream ends after 3 records without its end marker"));
 }
@@ -157,8 +163,10 @@ TEST_CASE("record stream errors name the record", "[record]") {
   Record r = Record::features("000021", FloatArray({2, 3}));
   auto bytes = encode_record_stream({Record::features("first", FloatArray({1, 1})), r});
   bytes.resize(bytes.size() - 24 - 1);
+  const size_t start = encode_record_stream({Record::features("first", FloatArray({1, 1}))}).size() - 24;
   CHECK_THAT(read_error(bytes),
-             Equals("'x.bipo': record 1 ('000021'): truncated payload: expected 24 bytes, got 23"));
+             Equals(fmt::format("'x.bipo': record 1 ('000021'): truncated payload: expected 24 bytes, got 23 "
+                                "(the record starts at byte {} of the input)", start)));
   CHECK_THAT(read_error({}), Equals("'x.bipo': empty input, expected a record stream"));
   const std::vector<uint8_t> npy = {0x93, 'N', 'U', 'M', 'P', 'Y', 1, 0, 0, 0, 0, 0, 0, 0, 0, 0};
   CHECK_THAT(read_error(npy), Contains("this is a .npy file, not a record stream"));
