@@ -2,6 +2,7 @@
 //
 //   bench_generate_torch [--config paper|small|default] [--batch B] [--threads N] [--passes K]
 //                        [--steps S] [--repeat R] [--default-malloc] [--gemm] [--refine-passes K]
+//                        [--no-recompute]
 //
 // Reports ms per batch and per motion for: the AR phase with the KV cache, the AR phase
 // recomputing the prefix (the official code path), the refinement, a full generation with and
@@ -46,7 +47,7 @@ int main(int argc, char** argv) {
   std::string config = "small";
   int64_t batch = 1, passes = 25, steps = 51, fast_passes = 5;
   int threads = 0, repeat = 1;
-  bool keep_memory = true, gemm = false;
+  bool keep_memory = true, gemm = false, recompute = true;
   for (int i = 1; i < argc; ++i) {
     auto next = [&]() -> const char* {
       if (i + 1 >= argc) {
@@ -64,6 +65,7 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--default-malloc")) keep_memory = false;
     else if (!std::strcmp(argv[i], "--gemm")) gemm = true;
     else if (!std::strcmp(argv[i], "--refine-passes")) fast_passes = std::atol(next());
+    else if (!std::strcmp(argv[i], "--no-recompute")) recompute = false;  // skip the official AR path
     else {
       std::fprintf(stderr, "bench_generate_torch: unknown argument '%s'\n", argv[i]);
       return 2;
@@ -150,6 +152,9 @@ int main(int argc, char** argv) {
       }
     });
     report("AR phase, KV cache", ms, double(cfg.block_size) / S);
+  }
+  if (recompute) {
+    auto gen = at::detail::createCPUGenerator(1);
     const double ms2 = best_of(repeat, [&] {
       auto tokens = torch::zeros({batch, kNumParts, cfg.block_size}, torch::kLong);
       for (int64_t k = 0; k < S; ++k) {
@@ -162,13 +167,10 @@ int main(int argc, char** argv) {
     });
     // Recompute cost grows with k, so the first S steps do not scale linearly; report them as is
     // when S < 51.
-    if (S == cfg.block_size) {
+    if (S == cfg.block_size)
       report("AR phase, recompute (official)", ms2, 1.0);
-      std::printf("  KV cache speedup (AR phase)        %10.2fx\n", ms2 / ms);
-    } else {
-      std::printf("  AR recompute, first %ld steps       %10.1f ms/batch (cached: %.1f)  speedup %.2fx\n",
-                  (long)S, ms2, ms, ms2 / ms);
-    }
+    else
+      std::printf("  AR recompute, first %ld steps       %10.1f ms/batch\n", (long)S, ms2);
   }
   // Refinement: K passes of the bidirectional forward on 50 ids, scaled to 25.
   {

@@ -37,9 +37,9 @@ ms() {  # ms FILE LABEL: the ms/motion of the line starting with LABEL
 }
 
 echo "speed_table.sh: ours, batch 1 (best of $repeat)" >&2
-/usr/bin/time -v "$bin/bench_generate_torch" --config "$config" --batch 1 --repeat "$repeat" > "$log/ours1.txt" 2> "$log/ours1.time"
+/usr/bin/time -v "$bin/bench_generate_torch" --config "$config" --batch 1 --repeat "$repeat" --no-recompute > "$log/ours1.txt" 2> "$log/ours1.time"
 echo "speed_table.sh: ours, batch $batch ($passes refinement passes, scaled to 25)" >&2
-"$bin/bench_generate_torch" --config "$config" --batch "$batch" --passes "$passes" > "$log/oursB.txt"
+"$bin/bench_generate_torch" --config "$config" --batch "$batch" --passes "$passes" --no-recompute > "$log/oursB.txt"
 
 o1="" oB=""
 if [ "$config" = paper ] && [ -n "$official" ] && [ -f "$timer" ] && "$py" -c "import torch" 2>/dev/null; then
