@@ -9,6 +9,7 @@
 #include <set>
 
 #include "bipo/error.h"
+#include "bipo/safetensors_header.h"
 #include "motion/io/file.h"
 
 namespace bipo {
@@ -54,58 +55,15 @@ NamedTensors read_safetensors(const std::string& path) {
   } catch (const std::exception& e) {
     throw Error(e.what());
   }
-  if (bytes.size() < 8) throw Error(what + ": not a safetensors file (shorter than 8 bytes)");
-  uint64_t n = 0;
-  std::memcpy(&n, bytes.data(), 8);
-  if (n > bytes.size() - 8)
-    throw Error(fmt::format("{}: safetensors header length {} exceeds the file size {}", what, n,
-                            bytes.size()));
-  nlohmann::json header;
-  try {
-    header = nlohmann::json::parse(bytes.begin() + 8, bytes.begin() + 8 + static_cast<long>(n));
-  } catch (const std::exception& e) {
-    throw Error(fmt::format("{}: bad safetensors header JSON: {}", what, e.what()));
-  }
-  if (!header.is_object()) throw Error(what + ": safetensors header is not a JSON object");
-  const uint64_t data_start = 8 + n;
-  const uint64_t data_size = bytes.size() - data_start;
+  SafetensorsHeader header = parse_safetensors_header(bytes.data(), bytes.size(), what);
   NamedTensors out;
-  std::vector<std::pair<uint64_t, uint64_t>> ranges;
-  for (auto it = header.begin(); it != header.end(); ++it) {
-    if (it.key() == "__metadata__") {
-      for (auto m = it.value().begin(); m != it.value().end(); ++m)
-        out.metadata[m.key()] = m.value().is_string() ? m.value().get<std::string>() : m.value().dump();
-      continue;
-    }
-    const auto& v = it.value();
-    try {
-      const auto& dt = st_dtype(v.at("dtype").get<std::string>(), what);
-      std::vector<int64_t> shape = v.at("shape").get<std::vector<int64_t>>();
-      const auto offs = v.at("data_offsets").get<std::vector<uint64_t>>();
-      if (offs.size() != 2 || offs[0] > offs[1] || offs[1] > data_size)
-        throw Error(fmt::format("data_offsets out of range (data section has {} bytes)", data_size));
-      uint64_t numel = 1;
-      for (auto d : shape) {
-        if (d < 0) throw Error("negative dimension");
-        numel *= static_cast<uint64_t>(d);
-      }
-      if (numel * static_cast<uint64_t>(dt.size) != offs[1] - offs[0])
-        throw Error(fmt::format("shape {} {} needs {} bytes, offsets give {}", sizes_str(shape),
-                                dt.name, numel * dt.size, offs[1] - offs[0]));
-      ranges.emplace_back(offs[0], offs[1]);
-      auto t = torch::empty(shape, torch::TensorOptions().dtype(dt.type));
-      if (numel) std::memcpy(t.data_ptr(), bytes.data() + data_start + offs[0], offs[1] - offs[0]);
-      out.tensors[it.key()] = t;
-    } catch (const Error& e) {
-      throw Error(fmt::format("{}: tensor '{}': {}", what, it.key(), e.what()));
-    } catch (const std::exception& e) {
-      throw Error(fmt::format("{}: tensor '{}': bad header entry: {}", what, it.key(), e.what()));
-    }
+  out.metadata = std::move(header.metadata);
+  for (const auto& info : header.tensors) {
+    const auto& dt = st_dtype(info.dtype, what);
+    auto t = torch::empty(info.shape, torch::TensorOptions().dtype(dt.type));
+    if (info.end > info.begin) std::memcpy(t.data_ptr(), bytes.data() + info.begin, info.end - info.begin);
+    out.tensors[info.name] = t;
   }
-  std::sort(ranges.begin(), ranges.end());
-  for (size_t i = 1; i < ranges.size(); ++i)
-    if (ranges[i].first < ranges[i - 1].second)
-      throw Error(what + ": safetensors tensors overlap");
   return out;
 }
 

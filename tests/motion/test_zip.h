@@ -22,7 +22,8 @@ inline uint32_t crc32(const std::vector<uint8_t>& d) {
 inline void put16(std::vector<uint8_t>& o, uint32_t v) { o.push_back(v & 0xff), o.push_back((v >> 8) & 0xff); }
 inline void put32(std::vector<uint8_t>& o, uint32_t v) { put16(o, v & 0xffff), put16(o, v >> 16); }
 
-inline void write_zip(const std::string& path, const std::vector<std::pair<std::string, std::vector<uint8_t>>>& entries) {
+// The archive image (stored entries, no compression).
+inline std::vector<uint8_t> zip_image(const std::vector<std::pair<std::string, std::vector<uint8_t>>>& entries) {
   std::vector<uint8_t> out, central;
   for (const auto& [name, data] : entries) {
     const uint32_t offset = static_cast<uint32_t>(out.size()), crc = crc32(data), n = static_cast<uint32_t>(data.size());
@@ -41,6 +42,11 @@ inline void write_zip(const std::string& path, const std::vector<std::pair<std::
   put32(out, 0x06054b50), put16(out, 0), put16(out, 0), put16(out, static_cast<uint32_t>(entries.size()));
   put16(out, static_cast<uint32_t>(entries.size())), put32(out, static_cast<uint32_t>(central.size()));
   put32(out, cd_offset), put16(out, 0);
+  return out;
+}
+
+inline void write_zip(const std::string& path, const std::vector<std::pair<std::string, std::vector<uint8_t>>>& entries) {
+  const std::vector<uint8_t> out = zip_image(entries);
   motion::write_file_atomic(path, out.data(), out.size());
 }
 

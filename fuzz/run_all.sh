@@ -1,0 +1,93 @@
+#!/usr/bin/env bash
+# Configures and builds the fuzz targets (clang, -DBIPO_FUZZ=ON: ASan + UBSan), then runs each
+# target for SECONDS on a copy of its seed corpus, one target at a time, and prints per target
+# the executions, the time, libFuzzer's final cov (edges) and ft (features), and whether it
+# crashed. Exits non-zero when any target crashed; the crashing inputs are kept under
+# $FUZZ_OUT/<target>/ (crash-*, leak-*, oom-*, timeout-*).
+#
+# Usage: fuzz/run_all.sh [SECONDS] [TARGET...]      (default 60 s, every fuzz/*_fuzz.cpp)
+# Environment: BUILD (default build-fuzz), JOBS (ninja -j, default 1), FUZZ_OUT (default
+# $BUILD/fuzz-runs), BIPO_TEST_DATA (default ../shared/data: its bvh/*.bvh, cut to two frames,
+# join the BVH seeds at run time; they are not committed).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+SECONDS_PER=${1:-60}
+shift || true
+BUILD=${BUILD:-build-fuzz}
+JOBS=${JOBS:-1}
+OUT=${FUZZ_OUT:-$BUILD/fuzz-runs}
+DATA=${BIPO_TEST_DATA:-$(pwd)/../shared/data}
+
+if [ $# -gt 0 ]; then targets=("$@"); else
+  targets=(); for f in fuzz/*_fuzz.cpp; do n=$(basename "$f" _fuzz.cpp); targets+=("$n"); done
+fi
+
+mkdir -p "$BUILD"
+CC=clang CXX=clang++ cmake -S . -B "$BUILD" -G Ninja -DBIPO_FUZZ=ON -DBIPO_WITH_TORCH=OFF \
+  -DBIPO_BUILD_TESTS=OFF -DBIPO_BUILD_APPS=OFF -DBIPO_BUILD_BENCH=OFF -DBIPO_BUILD_PYTHON=OFF \
+  > "$BUILD/run_all.configure.log" 2>&1 || { cat "$BUILD/run_all.configure.log"; exit 2; }
+ninja -C "$BUILD" -j"$JOBS" "${targets[@]/#/fuzz_}" > "$BUILD/run_all.build.log" 2>&1 ||
+  { tail -40 "$BUILD/run_all.build.log"; exit 2; }
+
+max_len() {
+  case $1 in
+    bvh) echo 16384 ;; h5pack) echo 32768 ;; npz|zip|torch_checkpoint) echo 8192 ;;
+    *) echo 4096 ;;
+  esac
+}
+
+# The real BVH files cut to their hierarchy and two frames.
+bvh_extras() {
+  local dst=$1
+  for f in "$DATA"/bvh/*.bvh; do
+    [ -f "$f" ] || continue
+    tr -d '\r' < "$f" | awk 'BEGIN{m=0} /^MOTION/{m=1; print; next}
+      m==1 && /^Frames:/{print "Frames: 2"; next} m==1 && /^Frame Time:/{print; m=2; n=0; next}
+      m==2{if (n<2) print; n++; next} {print}' > "$dst/shared_$(basename "$f")"
+  done
+}
+
+mkdir -p "$OUT"
+rc=0
+printf "%-18s %12s %8s %8s %8s %10s  %s\n" target execs time_s cov ft exec/s result | tee "$OUT/summary.txt"
+for t in "${targets[@]}"; do
+  work=$(mktemp -d "${TMPDIR:-/tmp}/bipo_fuzz_$t.XXXXXX")
+  mkdir -p "$work/corpus" "$OUT/$t"
+  [ -d "fuzz/corpus/$t" ] && cp -r "fuzz/corpus/$t/." "$work/corpus/"
+  [ "$t" = bvh ] && bvh_extras "$work/corpus"
+  args=(-max_total_time="$SECONDS_PER" -max_len="$(max_len "$t")" -print_final_stats=1
+        -rss_limit_mb=2048 -timeout=10 -artifact_prefix="$OUT/$t/")
+  [ -f "fuzz/corpus/$t.dict" ] && args+=(-dict="fuzz/corpus/$t.dict")
+  # libhdf5 1.10 hangs on some corrupt files (fuzz/README.md): h5pack runs in fork mode, which
+  # counts such timeouts and goes on; crashes still stop it.
+  fork=0
+  if [ "$t" = h5pack ]; then fork=1; args+=(-fork=1 -ignore_timeouts=1 -timeout=3); fi
+  log="$OUT/$t/fuzz.log"
+  set +e
+  "$BUILD/bin/fuzz_$t" "${args[@]}" "$work/corpus" > "$log" 2>&1
+  status=$?
+  set -e
+  execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)
+  secs=$(sed -n 's/^Done [0-9]* runs in \([0-9]*\) second.*/\1/p' "$log" | tail -1)
+  last=$(grep -E '^#[0-9]+.*cov: ' "$log" | tail -1 || true)
+  note=""
+  if [ $fork = 1 ]; then  # "#N: cov: C ft: F corp: ... oom/timeout/crash: a/b/c time: Ss ..."
+    execs=$(sed -n 's/^#\([0-9]*\): cov: .*/\1/p' <<< "$last")
+    secs=$(sed -n 's/.* time: \([0-9]*\)s.*/\1/p' <<< "$last")
+    note=" ($(sed -n 's/.*\(oom\/timeout\/crash: [0-9/]*\).*/\1/p' <<< "$last"))"
+  fi
+  cov=$(sed -n 's/.* cov: \([0-9]*\).*/\1/p' <<< "$last")
+  ft=$(sed -n 's/.* ft: \([0-9]*\).*/\1/p' <<< "$last")
+  secs=${secs:-$SECONDS_PER}
+  result="ok$note"
+  if [ $status -ne 0 ] || grep -qE '^==[0-9]+==ERROR|^SUMMARY: ' "$log"; then
+    result="CRASH (exit $status): $(grep -m1 -E 'ERROR|runtime error|SUMMARY' "$log" | cut -c1-120)"
+    rc=1
+  fi
+  rate=$(( ${execs:-0} / (secs > 0 ? secs : 1) ))
+  printf '%-18s %12s %8s %8s %8s %10s  %s\n' "$t" "${execs:-?}" "$secs" "${cov:-?}" "${ft:-?}" \
+    "$rate" "$result" | tee -a "$OUT/summary.txt"
+  rm -rf "$work"
+done
+echo "logs and crashing inputs: $OUT (summary: $OUT/summary.txt)"
+exit $rc
