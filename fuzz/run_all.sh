@@ -47,21 +47,35 @@ bvh_extras() {
   done
 }
 
+# The first stack frame of a kept input's failure that is neither the sanitizer, libFuzzer nor
+# libc: where it went wrong.
+frame_of() {
+  timeout 60 "$BUILD/bin/fuzz_$1" -timeout=3 -rss_limit_mb=2048 "$2" 2>&1 |
+    grep -E '^ +#[0-9]+ 0x' |
+    grep -vE '__sanitizer|fuzzer::|__interceptor|__asan|__ubsan|libc\.so|in malloc|in calloc|in realloc|operator new|libstdc\+\+|in __cxa' |
+    head -1
+}
+
 mkdir -p "$OUT"
 rc=0
 printf "%-18s %12s %8s %8s %8s %10s  %s\n" target execs time_s cov ft exec/s result | tee "$OUT/summary.txt"
 for t in "${targets[@]}"; do
   work=$(mktemp -d "${TMPDIR:-/tmp}/bipo_fuzz_$t.XXXXXX")
+  rm -rf "${OUT:?}/$t"
   mkdir -p "$work/corpus" "$OUT/$t"
   [ -d "fuzz/corpus/$t" ] && cp -r "fuzz/corpus/$t/." "$work/corpus/"
   [ "$t" = bvh ] && bvh_extras "$work/corpus"
   args=(-max_total_time="$SECONDS_PER" -max_len="$(max_len "$t")" -print_final_stats=1
         -rss_limit_mb=2048 -timeout=10 -artifact_prefix="$OUT/$t/")
   [ -f "fuzz/corpus/$t.dict" ] && args+=(-dict="fuzz/corpus/$t.dict")
-  # libhdf5 1.10 hangs on some corrupt files (fuzz/README.md): h5pack runs in fork mode, which
-  # counts such timeouts and goes on; crashes still stop it.
+  # libhdf5 1.10.8 itself crashes and hangs on some corrupt files (fuzz/README.md): h5pack runs
+  # in fork mode, which keeps each such input and goes on; afterwards every kept input is run
+  # again and counts as ours (a crash) unless the faulting frame is inside libhdf5.
   fork=0
-  if [ "$t" = h5pack ]; then fork=1; args+=(-fork=1 -ignore_timeouts=1 -timeout=3); fi
+  if [ "$t" = h5pack ]; then
+    fork=1
+    args+=(-fork=1 -ignore_crashes=1 -ignore_ooms=1 -ignore_timeouts=1 -timeout=3)
+  fi
   log="$OUT/$t/fuzz.log"
   set +e
   "$BUILD/bin/fuzz_$t" "${args[@]}" "$work/corpus" > "$log" 2>&1
@@ -80,8 +94,20 @@ for t in "${targets[@]}"; do
   ft=$(sed -n 's/.* ft: \([0-9]*\).*/\1/p' <<< "$last")
   secs=${secs:-$SECONDS_PER}
   result="ok$note"
-  if [ $status -ne 0 ] || grep -qE '^==[0-9]+==ERROR|^SUMMARY: ' "$log"; then
-    result="CRASH (exit $status): $(grep -m1 -E 'ERROR|runtime error|SUMMARY' "$log" | cut -c1-120)"
+  if [ $fork = 1 ]; then
+    lib=0 ours=0
+    for a in "$OUT/$t"/crash-* "$OUT/$t"/oom-* "$OUT/$t"/timeout-*; do
+      [ -f "$a" ] || continue
+      case $(frame_of "$t" "$a") in *libhdf5*) lib=$((lib + 1)) ;; *) ours=$((ours + 1)); echo "ours: $a" >> "$log" ;; esac
+    done
+    note=" (kept inputs: $lib in libhdf5, $ours in our code)"
+    result="ok$note"
+    [ $ours -gt 0 ] && status=1
+  elif grep -qE '^==[0-9]+==ERROR|^SUMMARY: ' "$log"; then
+    status=${status/#0/1}
+  fi
+  if [ $status -ne 0 ]; then
+    result="CRASH (exit $status): $(grep -m1 -E 'ERROR|runtime error|SUMMARY|^ours' "$log" | cut -c1-120)"
     rc=1
   fi
   rate=$(( ${execs:-0} / (secs > 0 ? secs : 1) ))

@@ -18,6 +18,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     for (const char* key : {"", "net"}) {
       try {
         for (const auto& [name, t] : bipo::read_torch_checkpoint_index(zip, key)) {
+          if (t.numel == 0) continue;  // an empty tensor needs no storage bytes
           const motion::ZipEntry* e = zip.find(t.storage.entry);
           if (!e) __builtin_trap();  // the index promised the entry
           if (e->size <= (16u << 20)) (void)zip.read(*e);

@@ -119,6 +119,23 @@ std::vector<hsize_t> dims_of(const Ctx& c, hid_t ds, const char* name) {
   return d;
 }
 
+// A corrupt dataspace can claim any shape: before allocating for `n` elements of `elem_size`
+// bytes, check that the file holds that much data for the dataset (contiguous storage, as
+// write_pack makes; a chunked dataset may be compressed, by at most deflate's 1032:1).
+void check_storage(const Ctx& c, hid_t ds, const char* name, uint64_t n, size_t elem_size,
+                   const std::vector<hsize_t>& dims) {
+  const uint64_t stored = H5Dget_storage_size(ds);
+  Handle dcpl(c.check_id(H5Dget_create_plist(ds), fmt::format("reading the layout of /{}", name)),
+              H5Pclose);
+  const uint64_t ratio = H5Pget_layout(dcpl) == H5D_CHUNKED ? 1032 : 1;
+  const bool overflow = n > UINT64_MAX / elem_size || stored > UINT64_MAX / ratio;
+  if (overflow || n * elem_size > stored * ratio)
+    throw Error(fmt::format("'{}': /{} of shape [{}] needs {} bytes, the file stores {} for it",
+                            c.path, name, fmt::join(dims, ", "),
+                            overflow ? std::string("more than 2^64") : std::to_string(n * elem_size),
+                            stored));
+}
+
 template <typename T>
 std::vector<T> read_numeric(const Ctx& c, hid_t file, const char* name, hid_t mem_type, int ndim,
                             std::vector<hsize_t>* dims_out = nullptr) {
@@ -126,8 +143,9 @@ std::vector<T> read_numeric(const Ctx& c, hid_t file, const char* name, hid_t me
   const auto dims = dims_of(c, ds, name);
   if (static_cast<int>(dims.size()) != ndim)
     throw Error(fmt::format("'{}': /{}: expected {} dimension(s), got {}", c.path, name, ndim, dims.size()));
-  size_t n = 1;
-  for (auto d : dims) n *= d;
+  uint64_t n = 1;
+  for (auto d : dims) n = __builtin_mul_overflow(n, d, &n) ? UINT64_MAX : n;
+  check_storage(c, ds, name, n, sizeof(T), dims);
   std::vector<T> out(n);
   if (n) c.check(H5Dread(ds, mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()), fmt::format("reading /{}", name));
   if (dims_out) *dims_out = dims;
@@ -138,6 +156,7 @@ std::vector<std::string> read_strings(const Ctx& c, hid_t file, const char* name
   Handle ds = open_dataset(c, file, name);
   const auto dims = dims_of(c, ds, name);
   if (dims.size() != 1) throw Error(fmt::format("'{}': /{}: expected a list of strings", c.path, name));
+  check_storage(c, ds, name, dims[0], sizeof(char*), dims);  // the file holds 16-byte heap ids
   Handle t = string_type();
   std::vector<char*> p(dims[0], nullptr);
   std::vector<std::string> out;

@@ -94,6 +94,40 @@ TEST_CASE("dataset pack rejects unknown versions and other files", "[h5pack][ver
   CHECK_THROWS_WITH(read_pack(root + "/train.txt"), "'" + root + "/train.txt': not an HDF5 file");
 }
 
+// Replaces dataset /name of a pack with one of shape `dims` whose data was never written (a
+// corrupt dataspace looks the same to the reader: a large shape and little stored data).
+static void replace_with_unwritten(const std::string& path, const char* name, hid_t type,
+                            const std::vector<hsize_t>& dims) {
+  const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+  REQUIRE(f >= 0);
+  REQUIRE(H5Ldelete(f, name, H5P_DEFAULT) >= 0);
+  const hid_t space = H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr);
+  const hid_t ds = H5Dcreate2(f, name, type, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+  REQUIRE(ds >= 0);
+  H5Dclose(ds);
+  H5Sclose(space);
+  H5Fclose(f);
+}
+
+// Found while fuzzing read_pack (fuzz_h5pack): the reader allocated whatever the dataspace said,
+// so a corrupt shape gave std::bad_alloc / std::length_error (or an out-of-memory abort) instead
+// of a motion::Error.
+TEST_CASE("dataset pack refuses a shape larger than the data the file stores", "[h5pack][fuzz]") {
+  const std::string root = make_dataset("h5pack_huge");
+  const std::string path = root + "/pack.h5";
+  write_pack(Dataset(root), path);
+  replace_with_unwritten(path, "features", H5T_NATIVE_FLOAT, {hsize_t{1} << 40, 5});
+  CHECK_THROWS_WITH(read_pack(path), "'" + path + "': /features of shape [1099511627776, 5] "
+                                     "needs 21990232555520 bytes, the file stores 0 for it");
+  write_pack(Dataset(root), path);
+  hid_t str = H5Tcopy(H5T_C_S1);
+  H5Tset_size(str, H5T_VARIABLE);
+  replace_with_unwritten(path, "names", str, {hsize_t{1} << 40});
+  H5Tclose(str);
+  CHECK_THROWS_WITH(read_pack(path), Contains("/names of shape [1099511627776] needs") &&
+                                         Contains("the file stores 0 for it"));
+}
+
 TEST_CASE("dataset pack leaves no file on a bad clip", "[h5pack]") {
   const std::string root = make_dataset("h5pack_nan");
   FloatArray f({2, 5});
