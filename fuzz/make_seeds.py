@@ -236,6 +236,14 @@ def clip_seeds():
         gzip.compress(b"#version: 0.2\nt h\n", mtime=0) + gzip.compress(b"i n\nr e\n", mtime=0))
 
 
+def clip_text_seeds():
+    out("clip_text", "entities.txt", b"a person walks forward &amp; waves their hands.")
+    out("clip_text", "mojibake.txt", b"the person \xc3\xa2\xe2\x82\xac\xe2\x84\xa2s arm swings")
+    out("clip_text", "unicode.txt", b"A MAN \xc4\xb0S JUMPING\xe2\x80\x94TWICE!!  \t\n"
+        b"<|startoftext|>caf\xc3\xa9 \xce\xa3\xce\xa3")
+    out("clip_text", "contractions.txt", b"someone's turning left, then it's done &lt;3 &notit; &#x1F600;")
+
+
 # ---- our tools: BVH, HDF5 pack, record headers ---------------------------------------------------
 def tool_seeds():
     walk = tool("motion-synth", "--family", "walk", "--seconds", "2", "--seed", "1", "-q")
@@ -296,5 +304,6 @@ glove_seeds()
 torch_seeds()
 safetensors_seeds()
 clip_seeds()
+clip_text_seeds()
 tool_seeds()
 zip_seeds()

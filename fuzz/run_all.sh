@@ -48,11 +48,11 @@ bvh_extras() {
 }
 
 # The first stack frame of a kept input's failure that is neither the sanitizer, libFuzzer nor
-# libc: where it went wrong.
+# libc: where it went wrong (for an out-of-memory stop: the largest live allocation).
 frame_of() {
   timeout 60 "$BUILD/bin/fuzz_$1" -timeout=3 -rss_limit_mb=2048 "$2" 2>&1 |
     grep -E '^ +#[0-9]+ 0x' |
-    grep -vE '__sanitizer|fuzzer::|__interceptor|__asan|__ubsan|libc\.so|in malloc|in calloc|in realloc|operator new|libstdc\+\+|in __cxa' |
+    grep -vE '__sanitizer|fuzzer::|__interceptor|__asan|__ubsan|libc\.so|libc_start|in _start|in main |in malloc|in calloc|in realloc|operator new|libstdc\+\+|in __cxa' |
     head -1
 }
 
@@ -96,7 +96,7 @@ for t in "${targets[@]}"; do
   result="ok$note"
   if [ $fork = 1 ]; then
     lib=0 ours=0
-    for a in "$OUT/$t"/crash-* "$OUT/$t"/oom-* "$OUT/$t"/timeout-*; do
+    for a in "$OUT/$t"/crash-* "$OUT/$t"/leak-* "$OUT/$t"/oom-* "$OUT/$t"/timeout-*; do
       [ -f "$a" ] || continue
       case $(frame_of "$t" "$a") in *libhdf5*) lib=$((lib + 1)) ;; *) ours=$((ours + 1)); echo "ours: $a" >> "$log" ;; esac
     done
