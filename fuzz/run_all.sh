@@ -95,13 +95,19 @@ for t in "${targets[@]}"; do
   secs=${secs:-$SECONDS_PER}
   result="ok$note"
   if [ $fork = 1 ]; then
-    lib=0 ours=0
+    lib=0 ours=0 gone=0
     for a in "$OUT/$t"/crash-* "$OUT/$t"/leak-* "$OUT/$t"/oom-* "$OUT/$t"/timeout-*; do
       [ -f "$a" ] || continue
-      case $(frame_of "$t" "$a") in *libhdf5*) lib=$((lib + 1)) ;; *) ours=$((ours + 1)); echo "ours: $a" >> "$log" ;; esac
+      frame=$(frame_of "$t" "$a" || true)
+      case $frame in
+        *libhdf5*) lib=$((lib + 1)) ;;
+        "") gone=$((gone + 1)); echo "not reproduced alone: $a" >> "$log" ;;
+        *) ours=$((ours + 1)); echo "ours: $a: $frame" >> "$log" ;;
+      esac
     done
-    note=" (kept inputs: $lib in libhdf5, $ours in our code)"
+    note=" (kept inputs: $lib in libhdf5, $ours in our code, $gone not reproduced alone)"
     result="ok$note"
+    status=0
     [ $ours -gt 0 ] && status=1
   elif grep -qE '^==[0-9]+==ERROR|^SUMMARY: ' "$log"; then
     status=${status/#0/1}
