@@ -1,7 +1,7 @@
 # CTest cases of motion-export, motion-import and motion-fix-feet.
 set(IX_TMP ${PROJECT_BINARY_DIR}/tmp/app_interop)
 file(MAKE_DIRECTORY ${IX_TMP})
-set(IX_SAMPLE ${BIPO_TEST_DATA_DEFAULT}/humanml3d-samples)
+set(IX_SAMPLE "\${BIPO_TEST_DATA:-\$BIPO_TEST_DATA_DEFAULT}/humanml3d-samples")
 bipo_app_test(export/help COMMAND motion-export --help PASS_REGEX "Example:.*motion-export")
 bipo_app_test(import/help COMMAND motion-import --help PASS_REGEX "Example:.*motion-import")
 bipo_app_test(fix_feet/help COMMAND motion-fix-feet --help PASS_REGEX "Example:.*motion-fix-feet")

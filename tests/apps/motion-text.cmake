@@ -1,7 +1,7 @@
 # CTest cases of motion-text and motion-train-text. (No ';' in commands: CMake splits lists there.)
 set(TEXT_TMP ${PROJECT_BINARY_DIR}/tmp/app_text)
 file(MAKE_DIRECTORY ${TEXT_TMP})
-set(CLIP_VOCAB ${BIPO_TEST_DATA_DEFAULT}/clip/bpe_simple_vocab_16e6.txt.gz)
+set(CLIP_VOCAB "\${BIPO_TEST_DATA:-\$BIPO_TEST_DATA_DEFAULT}/clip/bpe_simple_vocab_16e6.txt.gz")
 bipo_app_test(text/help COMMAND motion-text --help PASS_REGEX "--text-encoder.*--clip-vocab")
 bipo_app_test(text/bad_spec COMMAND sh -c "motion-text --text-encoder bert:x hello || echo failed-ok"
   PASS_REGEX "motion-text: error: text encoder 'bert:x': unknown text encoder kind 'bert' \\(expected clip:PATH, clip-state:PATH, builtin or builtin:PATH\\)\nfailed-ok")

@@ -1,6 +1,6 @@
 # motion-tokenize / motion-detokenize. The model is the committed tiny version-1 tokenizer.
 set(TOK_MODEL ${PROJECT_SOURCE_DIR}/tests/data/versioning/tokenizer_v1.safetensors)
-set(TOK_CLIP "$BIPO_TEST_DATA_DEFAULT/humanml3d-samples/new_joint_vecs/012314.npy")
+set(TOK_CLIP "\${BIPO_TEST_DATA:-\$BIPO_TEST_DATA_DEFAULT}/humanml3d-samples/new_joint_vecs/012314.npy")
 set(TOK_NEED "test -f ${TOK_CLIP} || exit 77")
 
 bipo_app_test(tokenize_help COMMAND motion-tokenize --help PASS_REGEX "Turns motion into part token")
@@ -25,8 +25,8 @@ bipo_app_test(detokenize_refuses_features COMMAND sh -c
 
 # Import the official parity checkpoint (a second tokenizer), then check that tokens from one
 # tokenizer are refused by the other.
-set(TOK_PARITY "$BIPO_TEST_DATA_DEFAULT/parity")
-set(TOK_SAMPLES "$BIPO_TEST_DATA_DEFAULT/humanml3d-samples")
+set(TOK_PARITY "\${BIPO_TEST_DATA:-\$BIPO_TEST_DATA_DEFAULT}/parity")
+set(TOK_SAMPLES "\${BIPO_TEST_DATA:-\$BIPO_TEST_DATA_DEFAULT}/humanml3d-samples")
 bipo_app_test(import_vq_parity COMMAND sh -c
   "test -f ${TOK_PARITY}/vq.pth || exit 77 && motion-import-vq ${TOK_PARITY}/vq.pth --config ${TOK_PARITY}/config.json --mean ${TOK_SAMPLES}/Mean.npy --std ${TOK_SAMPLES}/Std.npy -o imported_parity.tok"
   PASS_REGEX "imported_parity.tok: tokenizer [0-9a-f]+")

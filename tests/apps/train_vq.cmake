@@ -1,6 +1,6 @@
 # motion-train-vq (built only once motion::Loader exists).
 if(TARGET motion-train-vq)
-  set(TV_DATA "$BIPO_TEST_DATA_DEFAULT/humanml3d-samples")
+  set(TV_DATA "\${BIPO_TEST_DATA:-\$BIPO_TEST_DATA_DEFAULT}/humanml3d-samples")
   bipo_app_test(train_vq_help COMMAND motion-train-vq --help PASS_REGEX "Trains the part VQ-VAE")
   bipo_app_test(train_vq_bad_recon COMMAND motion-train-vq nowhere -o tv_bad --recon huber
     PASS_REGEX "recon = huber: must be l1_smooth, l1 or l2")
