@@ -2,7 +2,7 @@
 //
 //   bench_generate_torch [--config paper|small|default] [--batch B] [--threads N] [--passes K]
 //                        [--steps S] [--repeat R] [--default-malloc] [--gemm] [--refine-passes K]
-//                        [--no-recompute]
+//                        [--no-recompute] [--part-threads N]
 //
 // Reports ms per batch and per motion for: the AR phase with the KV cache, the AR phase
 // recomputing the prefix (the official code path), the refinement, a full generation with and
@@ -10,7 +10,11 @@
 // --passes / --steps time only the first K refinement passes / S AR steps and scale them to the
 // full 25 / 51 (labelled "est"), to keep runs short on a shared 2-core machine. --refine-passes K
 // (default 5) also times the fast, not bit-exact refinement of K whole-sequence passes.
+// --part-threads N sets the pool that runs the six parts of an inference forward
+// (bipo/threads.h; default from BIPO_THREADS / OPENBLAS_NUM_THREADS / the CPUs).
 #include <torch/torch.h>
+
+#include <sys/resource.h>
 
 #include <chrono>
 #include <cstdio>
@@ -20,6 +24,7 @@
 
 #include "bipo/edit.h"
 #include "bipo/generate.h"
+#include "bipo/threads.h"
 #include "bipo/transformer.h"
 
 using namespace bipo;
@@ -41,12 +46,18 @@ double best_of(int repeat, F&& f) {
   return best;
 }
 
+long minor_faults() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return u.ru_minflt;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   std::string config = "small";
   int64_t batch = 1, passes = 25, steps = 51, fast_passes = 5;
-  int threads = 0, repeat = 1;
+  int threads = 0, repeat = 1, part_pool = 0;
   bool keep_memory = true, gemm = false, recompute = true;
   for (int i = 1; i < argc; ++i) {
     auto next = [&]() -> const char* {
@@ -66,12 +77,14 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--gemm")) gemm = true;
     else if (!std::strcmp(argv[i], "--refine-passes")) fast_passes = std::atol(next());
     else if (!std::strcmp(argv[i], "--no-recompute")) recompute = false;  // skip the official AR path
+    else if (!std::strcmp(argv[i], "--part-threads")) part_pool = std::atoi(next());
     else {
       std::fprintf(stderr, "bench_generate_torch: unknown argument '%s'\n", argv[i]);
       return 2;
     }
   }
   if (threads > 0) torch::set_num_threads(threads);
+  if (part_pool > 0) set_part_threads(part_pool);
   if (keep_memory) keep_freed_memory();
   TransformerConfig cfg;  // paper: 6 x 256, 14 layers, 16 heads
   if (config == "small") {
@@ -92,9 +105,11 @@ int main(int argc, char** argv) {
   torch::NoGradGuard ng;
   const auto clip = torch::randn({batch, cfg.clip_dim});
   const char* blas = std::getenv("OPENBLAS_NUM_THREADS");
-  std::printf("config %s (6 x %ld, %ld layers, %ld heads), batch %ld, torch threads %d, OPENBLAS_NUM_THREADS %s, malloc %s\n",
+  std::printf("config %s (6 x %ld, %ld layers, %ld heads), batch %ld, torch threads %d, OPENBLAS_NUM_THREADS %s "
+              "(OpenBLAS reports %d), part threads %d, malloc %s\n",
               config.c_str(), (long)cfg.embed_dim, (long)cfg.num_layers, (long)cfg.n_head, (long)batch,
-              torch::get_num_threads(), blas ? blas : "(unset)", keep_memory ? "keep freed memory" : "default");
+              torch::get_num_threads(), blas ? blas : "(unset)", blas_threads(), part_threads(),
+              keep_memory ? "keep freed memory" : "default");
   const int64_t T = cfg.max_tokens();
   if (gemm) {
     // Six per-part Linear layers vs one stacked baddbmm over [6, N, in] x [6, in, out], at the
@@ -143,15 +158,21 @@ int main(int argc, char** argv) {
     o.kv_cache = true;
     auto cond = model->condition_embeddings(clip);
     auto gen = at::detail::createCPUGenerator(1);
+    long faults = 0;
     const double ms = best_of(repeat, [&] {
       auto cache = model->make_cache(batch);
       torch::Tensor last;
       for (int64_t k = 0; k < S; ++k) {
+        const long f0 = minor_faults();
         auto logits = torch::stack(model->step(cache, cond, last), 1).view({batch * kNumParts, kNumClasses});
         last = sample_tokens(logits, o, gen).view({batch, kNumParts});
+        if (k > 0) faults += minor_faults() - f0;
       }
     });
     report("AR phase, KV cache", ms, double(cfg.block_size) / S);
+    // Page faults show memory that a step takes from the kernel instead of reusing.
+    std::printf("  AR steps after the first: %.1f page faults per step\n",
+                double(faults) / double(std::max<int64_t>(1, (S - 1) * repeat)));
   }
   if (recompute) {
     auto gen = at::detail::createCPUGenerator(1);

@@ -10,6 +10,7 @@
 #include <set>
 
 #include "bipo/error.h"
+#include "bipo/threads.h"
 #include "bipo/state_dict.h"
 
 namespace bipo {
@@ -169,6 +170,38 @@ torch::Tensor additive(const torch::Tensor& visible) {
   return m.unsqueeze(1);
 }
 
+// Linear layers of inference. A single input row (an AR step at batch 1, the one-row last
+// layer) goes through a matrix-vector product: OpenBLAS streams the weights once there, while
+// its GEMM packs them first, which made these calls 2.5x slower (bench_generate_torch). Other
+// inputs, and anything that records autograd, take the module's own forward.
+torch::Tensor linear(torch::nn::LinearImpl& l, const torch::Tensor& x) {
+  const int64_t in = x.size(-1);
+  if (x.numel() != in || c10::GradMode::is_enabled()) return l.forward(x);
+  auto out_shape = x.sizes().vec();
+  out_shape.back() = l.weight.size(0);
+  auto v = x.reshape({in});
+  auto y = l.bias.defined() ? torch::addmv(l.bias, l.weight, v) : torch::mv(l.weight, v);
+  return y.view(out_shape);
+}
+
+torch::Tensor linear(const torch::nn::Linear& l, const torch::Tensor& x) { return linear(*l.ptr(), x); }
+
+// A Sequential of Linear, GELU and Dropout modules (the block and fuse MLPs) through linear().
+torch::Tensor mlp_forward(const torch::nn::Sequential& seq, torch::Tensor x) {
+  for (const auto& m : seq->children()) {
+    if (auto* l = m->as<torch::nn::Linear>()) {
+      x = linear(*l, x);
+    } else if (m->as<torch::nn::GELU>()) {
+      x = torch::gelu(x);
+    } else if (auto* d = m->as<torch::nn::Dropout>()) {
+      x = d->forward(x);
+    } else {
+      throw Error(fmt::format("transformer: unexpected module {} in an MLP", m->name()));
+    }
+  }
+  return x;
+}
+
 torch::Tensor sinusoid_table(int64_t length, int64_t dim) {
   // PE1d_sincos: float32 throughout, as the official code computes it.
   auto pe = torch::zeros({length, dim});
@@ -208,15 +241,28 @@ CausalCrossConditionalSelfAttentionImpl::CausalCrossConditionalSelfAttentionImpl
 torch::Tensor CausalCrossConditionalSelfAttentionImpl::forward(const torch::Tensor& x,
                                                                const torch::Tensor& additive_mask) {
   const int64_t B = x.size(0), T = x.size(1), C = x.size(2), hs = C / n_head;
-  auto k = key(x).view({B, T, n_head, hs}).transpose(1, 2);    // [B, H, T, hs]
-  auto q = query(x).view({B, T, n_head, hs}).transpose(1, 2);
-  auto v = value(x).view({B, T, n_head, hs}).transpose(1, 2);
+  auto k = linear(key, x).view({B, T, n_head, hs}).transpose(1, 2);    // [B, H, T, hs]
+  auto q = linear(query, x).view({B, T, n_head, hs}).transpose(1, 2);
+  auto v = linear(value, x).view({B, T, n_head, hs}).transpose(1, 2);
   auto att = torch::matmul(q, k.transpose(-2, -1)) * (1.0 / std::sqrt(static_cast<double>(hs)));
   att = att + additive_mask;  // -inf where hidden: the same values as masked_fill
   att = torch::softmax(att, -1);
   att = attn_drop(att);
   auto y = torch::matmul(att, v).transpose(1, 2).contiguous().view({B, T, C});
-  return resid_drop(proj(y));
+  return resid_drop(linear(proj, y));
+}
+
+torch::Tensor CausalCrossConditionalSelfAttentionImpl::forward_row(const torch::Tensor& x,
+                                                                   const torch::Tensor& additive_mask,
+                                                                   int64_t row) {
+  const int64_t B = x.size(0), T = x.size(1), C = x.size(2), hs = C / n_head;
+  auto k = linear(key, x).view({B, T, n_head, hs}).transpose(1, 2);  // [B, H, T, hs]
+  auto v = linear(value, x).view({B, T, n_head, hs}).transpose(1, 2);
+  auto q = linear(query, x.narrow(1, row, 1)).view({B, 1, n_head, hs}).transpose(1, 2);  // [B, H, 1, hs]
+  auto att = torch::matmul(q, k.transpose(-2, -1)) * (1.0 / std::sqrt(static_cast<double>(hs)));
+  att = torch::softmax(att + additive_mask.narrow(2, row, 1), -1);
+  auto y = torch::matmul(att, v).transpose(1, 2).contiguous().view({B, 1, C});
+  return linear(proj, y);
 }
 
 torch::Tensor CausalCrossConditionalSelfAttentionImpl::forward_step(const torch::Tensor& x,
@@ -224,15 +270,15 @@ torch::Tensor CausalCrossConditionalSelfAttentionImpl::forward_step(const torch:
                                                                     torch::Tensor& v_cache,
                                                                     int64_t pos) {
   const int64_t B = x.size(0), C = x.size(2), hs = C / n_head;
-  k_cache.select(2, pos).copy_(key(x).view({B, n_head, hs}));
-  v_cache.select(2, pos).copy_(value(x).view({B, n_head, hs}));
-  auto q = query(x).view({B, n_head, 1, hs});
+  k_cache.select(2, pos).copy_(linear(key, x).view({B, n_head, hs}));
+  v_cache.select(2, pos).copy_(linear(value, x).view({B, n_head, hs}));
+  auto q = linear(query, x).view({B, n_head, 1, hs});
   auto keys = k_cache.narrow(2, 0, pos + 1);  // [B, H, pos+1, hs]
   auto vals = v_cache.narrow(2, 0, pos + 1);
   auto att = torch::matmul(q, keys.transpose(-2, -1)) * (1.0 / std::sqrt(static_cast<double>(hs)));
   att = torch::softmax(att, -1);
   auto y = torch::matmul(att, vals).view({B, 1, C});
-  return proj(y);
+  return linear(proj, y);
 }
 
 BlockImpl::BlockImpl(int64_t embed_dim, int64_t block_size, int64_t n_head, double dropout,
@@ -248,13 +294,18 @@ BlockImpl::BlockImpl(int64_t embed_dim, int64_t block_size, int64_t n_head, doub
 
 torch::Tensor BlockImpl::forward(const torch::Tensor& x_in, const torch::Tensor& additive_mask) {
   auto x = x_in + attn(ln1(x_in), additive_mask);
-  return x + mlp->forward(ln2(x));
+  return x + mlp_forward(mlp, ln2(x));
+}
+
+torch::Tensor BlockImpl::forward_row(const torch::Tensor& x_in, const torch::Tensor& additive_mask, int64_t row) {
+  auto x = x_in.narrow(1, row, 1) + attn->forward_row(ln1(x_in), additive_mask, row);
+  return x + mlp_forward(mlp, ln2(x));
 }
 
 torch::Tensor BlockImpl::forward_step(const torch::Tensor& x_in, torch::Tensor& k_cache,
                                       torch::Tensor& v_cache, int64_t pos) {
   auto x = x_in + attn->forward_step(ln1(x_in), k_cache, v_cache, pos);
-  return x + mlp->forward(ln2(x));
+  return x + mlp_forward(mlp, ln2(x));
 }
 
 FuseModuleImpl::FuseModuleImpl(int64_t in_features, int64_t out_features, int64_t num_mlp_layers,
@@ -272,7 +323,7 @@ FuseModuleImpl::FuseModuleImpl(int64_t in_features, int64_t out_features, int64_
 }
 
 torch::Tensor FuseModuleImpl::forward(const torch::Tensor& x, const torch::Tensor& y) {
-  auto m = mlp->forward(y);
+  auto m = mlp_forward(mlp, y);
   return alpha == 1.0 ? x + m : x + alpha * m;
 }
 
@@ -361,27 +412,45 @@ std::vector<bool> BipoTransformerImpl::draw_occlusion(const ForwardOptions& opt)
 
 void BipoTransformerImpl::run_layers(std::vector<torch::Tensor>& h,
                                      const std::vector<torch::Tensor>& masks,
-                                     const ForwardOptions& opt) {
+                                     const ForwardOptions& opt, int64_t last_row) {
   const auto keep = draw_occlusion(opt);
-  std::vector<torch::Tensor> z(kNumParts), others;
-  others.reserve(kNumParts - 1);
-  for (int64_t i = 0; i < config_.num_layers; ++i) {
+  const int64_t L = config_.num_layers;
+  // Every part reads the values from before this layer (§3.4); the LayerNorm output replaces
+  // the residual stream from layer 1 on. z holds this layer's inputs, z_next the next layer's,
+  // which each part computes at the end of its task, so that a layer is one parallel job.
+  std::vector<torch::Tensor> z = h, z_next(kNumParts);
+  for (int64_t i = 0; i < L; ++i) {
     const bool fused = config_.use_fuse && i != 0;
-    // Every part reads the values from before this layer (§3.4); the LayerNorm output replaces
-    // the residual stream from layer 1 on.
-    for (int p = 0; p < kNumParts; ++p) z[p] = fused ? ln[p][i]->forward(h[p]) : h[p];
-    for (int p = 0; p < kNumParts; ++p) {
+    const bool fused_next = config_.use_fuse && i + 1 < L;
+    for_each_part([&](int p) {
       auto x = z[p];
       if (fused) {
-        others.clear();
+        std::vector<torch::Tensor> others;
+        others.reserve(kNumParts - 1);
         for (int q = 0; q < kNumParts; ++q) {
           if (q == p) continue;
           others.push_back(keep[(i * kNumParts + p) * kNumParts + q] ? z[q] : torch::zeros_like(z[q]));
         }
         x = fuse[p][i]->forward(x, torch::cat(others, 2));
       }
-      h[p] = blocks[p][i]->forward(x, masks[p]);
-    }
+      if (i + 1 == L && last_row >= 0) {
+        h[p] = blocks[p][i]->forward_row(x, masks[p], last_row);  // [B, 1, C]
+      } else {
+        h[p] = blocks[p][i]->forward(x, masks[p]);
+      }
+      if (i + 1 < L) z_next[p] = fused_next ? ln[p][i + 1]->forward(h[p]) : h[p];
+    });
+    std::swap(z, z_next);
+  }
+}
+
+void BipoTransformerImpl::for_each_part(const std::function<void(int)>& f) const {
+  // Inference runs the parts on the part pool (bipo/threads.h); training keeps one thread, in
+  // part order, for autograd and for the occlusion draws' order.
+  if (c10::GradMode::is_enabled()) {
+    for (int p = 0; p < kNumParts; ++p) f(p);
+  } else {
+    parallel_parts(kNumParts, f);
   }
 }
 
@@ -400,7 +469,7 @@ std::vector<torch::Tensor> BipoTransformerImpl::forward_ar(const torch::Tensor& 
   }
   run_layers(h, masks, opt);
   std::vector<torch::Tensor> logits(kNumParts);
-  for (int p = 0; p < kNumParts; ++p) logits[p] = head[p]->forward(ln_f[p]->forward(h[p]));
+  for_each_part([&](int p) { logits[p] = linear(head[p], ln_f[p]->forward(h[p])); });
   return logits;
 }
 
@@ -425,12 +494,11 @@ std::vector<torch::Tensor> BipoTransformerImpl::forward_bi(const torch::Tensor& 
     auto e = torch::cat({cond_emb[p]->forward(clip).unsqueeze(1), tok_emb[p]->forward(seq)}, 1);
     h[p] = e + pos_embed_2[p]->embed.narrow(0, 0, t + 2).squeeze(1);
   }
-  run_layers(h, masks, opt);
+  // With only_position, the last layer computes that row alone (its keys and values still
+  // come from every row), and the head reads it.
+  run_layers(h, masks, opt, opt.only_position);
   std::vector<torch::Tensor> logits(kNumParts);
-  for (int p = 0; p < kNumParts; ++p) {
-    auto x = opt.only_position >= 0 ? h[p].narrow(1, opt.only_position, 1) : h[p];
-    logits[p] = head[p]->forward(ln_f[p]->forward(x));
-  }
+  for_each_part([&](int p) { logits[p] = linear(head[p], ln_f[p]->forward(h[p])); });
   return logits;
 }
 
@@ -442,8 +510,9 @@ torch::Tensor BipoTransformerImpl::condition_embeddings(const torch::Tensor& cli
   return torch::stack(e, 1);
 }
 
-KvCache BipoTransformerImpl::make_cache(int64_t batch) const {
+KvCache BipoTransformerImpl::make_cache(int64_t batch, bool raw) const {
   KvCache c;
+  if (raw) c.work = make_step_workspace(batch);
   c.batch = batch;
   const int64_t hs = config_.embed_dim / config_.n_head;
   for (int64_t i = 0; i < config_.num_layers * kNumParts; ++i) {
@@ -463,29 +532,38 @@ std::vector<torch::Tensor> BipoTransformerImpl::step(KvCache& cache, const torch
                             config_.embed_dim, shape_of(cond)));
   if (pos > 0 && (last_ids.dim() != 2 || last_ids.size(0) != B || last_ids.size(1) != kNumParts))
     throw Error(fmt::format("transformer: step ids must be [{}, 6], got {}", B, shape_of(last_ids)));
-  std::vector<torch::Tensor> h(kNumParts), z(kNumParts), others;
+  if (cache.work && !c10::GradMode::is_enabled()) return raw_step(cache, cond, last_ids);
+  std::vector<torch::Tensor> h(kNumParts), z(kNumParts), z_next(kNumParts);
   for (int p = 0; p < kNumParts; ++p) {
     auto e = pos == 0 ? cond.select(1, p) : tok_emb[p]->forward(last_ids.select(1, p));  // [B, C]
     h[p] = (e + pos_embed_1[p]->embed.select(0, pos)).unsqueeze(1);                    // [B, 1, C]
   }
-  for (int64_t i = 0; i < config_.num_layers; ++i) {
+  const int64_t L = config_.num_layers;
+  z = h;
+  std::vector<torch::Tensor> logits(kNumParts);
+  for (int64_t i = 0; i < L; ++i) {
     const bool fused = config_.use_fuse && i != 0;
-    for (int p = 0; p < kNumParts; ++p) z[p] = fused ? ln[p][i]->forward(h[p]) : h[p];
-    for (int p = 0; p < kNumParts; ++p) {
+    const bool fused_next = config_.use_fuse && i + 1 < L;
+    for_each_part([&](int p) {
       auto x = z[p];
       if (fused) {
-        others.clear();
+        std::vector<torch::Tensor> others;
+        others.reserve(kNumParts - 1);
         for (int q = 0; q < kNumParts; ++q)
           if (q != p) others.push_back(z[q]);
         x = fuse[p][i]->forward(x, torch::cat(others, 2));
       }
       const int64_t ci = i * kNumParts + p;
       h[p] = blocks[p][i]->forward_step(x, cache.k[ci], cache.v[ci], pos);
-    }
+      if (i + 1 < L) {
+        z_next[p] = fused_next ? ln[p][i + 1]->forward(h[p]) : h[p];
+      } else {
+        logits[p] = linear(head[p], ln_f[p]->forward(h[p].squeeze(1)));
+      }
+    });
+    std::swap(z, z_next);
   }
   cache.length = pos + 1;
-  std::vector<torch::Tensor> logits(kNumParts);
-  for (int p = 0; p < kNumParts; ++p) logits[p] = head[p]->forward(ln_f[p]->forward(h[p].squeeze(1)));
   return logits;
 }
 

@@ -5,6 +5,7 @@
 #include <filesystem>
 
 #include "bipo/device.h"
+#include "bipo/threads.h"
 #include "bipo/error.h"
 #include "common/app.h"
 
@@ -52,7 +53,12 @@ CLI::Option* add_tokenizer_model(CLI::App& cli, CommonOptions& o, const std::str
 }
 
 void apply_threads(const CommonOptions& o) {
-  if (o.threads > 0) bipo::set_torch_threads(o.threads);
+  if (o.threads <= 0) return;
+  // torch's intra-op pool, OpenBLAS's pool, and the pool that runs the six parts of a
+  // transformer forward (bipo/threads.h; it gives every part one BLAS thread).
+  bipo::set_torch_threads(o.threads);
+  bipo::set_blas_threads(o.threads);
+  bipo::set_part_threads(std::min(o.threads, 6));
 }
 
 bipo::Model load_model(const CommonOptions& o, const ModelOptions& m) {

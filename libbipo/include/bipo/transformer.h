@@ -9,6 +9,8 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -84,6 +86,9 @@ struct CausalCrossConditionalSelfAttentionImpl : torch::nn::Module {
                                           double dropout);
   // x [B, T, C]; additive_mask [B or 1, 1, T, T] (0 or -inf) -> [B, T, C]
   torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& additive_mask);
+  // The output row `row` alone: keys and values from every row of x, the query from that row.
+  // -> [B, 1, C], the same values as forward(x, mask).narrow(1, row, 1) up to float rounding.
+  torch::Tensor forward_row(const torch::Tensor& x, const torch::Tensor& additive_mask, int64_t row);
   // One new position with a KV cache: x [B, 1, C]; caches [B, H, T_max, C/H], rows < pos
   // already filled; writes row pos and attends rows 0..pos. -> [B, 1, C]
   torch::Tensor forward_step(const torch::Tensor& x, torch::Tensor& k_cache, torch::Tensor& v_cache,
@@ -99,6 +104,8 @@ TORCH_MODULE(CausalCrossConditionalSelfAttention);
 struct BlockImpl : torch::nn::Module {
   BlockImpl(int64_t embed_dim, int64_t block_size, int64_t n_head, double dropout, int64_t fc_rate);
   torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& additive_mask);
+  // Output row `row` alone: [B, 1, C].
+  torch::Tensor forward_row(const torch::Tensor& x, const torch::Tensor& additive_mask, int64_t row);
   torch::Tensor forward_step(const torch::Tensor& x, torch::Tensor& k_cache, torch::Tensor& v_cache,
                              int64_t pos);
 
@@ -131,11 +138,17 @@ struct ForwardOptions {
   int64_t only_position = -1;
 };
 
+struct StepWorkspace;  // transformer_step.cpp
+
 // Keys and values of the AR phase, for every part and layer.
 struct KvCache {
   std::vector<torch::Tensor> k, v;  // [num_layers * 6] each [B, H, block_size, C/H]
   int64_t length = 0;               // positions filled
   int64_t batch = 0;
+  // The buffers of the raw step (no allocation per step) and the model's weight pointers, taken
+  // when the cache was made: the cache belongs to one model whose weights do not change while
+  // it is used. Null: the torch path.
+  std::shared_ptr<StepWorkspace> work;
 };
 
 struct BipoTransformerImpl : torch::nn::Module {
@@ -156,7 +169,9 @@ struct BipoTransformerImpl : torch::nn::Module {
   // cache.length (0 = the condition, n + 1 = the embedding of `last_ids`, the token at n) and
   // returns 6 logits [B, 513] predicting token cache.length - 1 after the call.
   // last_ids [B, 6] int64 (ignored at position 0). cond [B, 6, C] from condition_embeddings().
-  KvCache make_cache(int64_t batch) const;
+  // raw (the default): steps without autograd run on raw buffers with one BLAS call per Linear
+  // (transformer_step.cpp), within float rounding of the torch path that raw = false keeps.
+  KvCache make_cache(int64_t batch, bool raw = true) const;
   std::vector<torch::Tensor> step(KvCache& cache, const torch::Tensor& cond,
                                   const torch::Tensor& last_ids);
   // Per-part condition embeddings: clip [B, clip_dim] -> [B, 6, C].
@@ -177,9 +192,14 @@ struct BipoTransformerImpl : torch::nn::Module {
  private:
   void check_inputs(const torch::Tensor& ids, const torch::Tensor& clip, bool bi) const;
   // h: 6 x [B, T, C] embedded sequences; masks: 6 additive masks. Runs every layer in place.
+  // last_row >= 0: the last layer computes that sequence row alone, leaving h[p] [B, 1, C].
   void run_layers(std::vector<torch::Tensor>& h, const std::vector<torch::Tensor>& masks,
-                  const ForwardOptions& opt);
+                  const ForwardOptions& opt, int64_t last_row = -1);
   std::vector<bool> draw_occlusion(const ForwardOptions& opt);
+  std::shared_ptr<StepWorkspace> make_step_workspace(int64_t batch) const;  // null if unusable
+  std::vector<torch::Tensor> raw_step(KvCache& cache, const torch::Tensor& cond, const torch::Tensor& last_ids);
+  // f(p) for every part: on the part pool in inference (no autograd), else in order.
+  void for_each_part(const std::function<void(int)>& f) const;
   TransformerConfig config_;
 };
 TORCH_MODULE(BipoTransformer);

@@ -1,0 +1,307 @@
+// The KV-cached AR step of inference on raw buffers: one BLAS matrix-vector (batch 1) or
+// matrix-matrix call per Linear layer, LayerNorm, softmax and the residual adds as plain loops,
+// every buffer allocated once per cache (KvCache::work). A step of the torch path ran about 55
+// operator calls per part and layer, about 5 us each here, which was a third of the step at
+// the paper size; this path makes 8 BLAS calls and 4 GELU calls per part and layer instead.
+// Spec: shared/reference/bipo-model.md §3; the torch path in transformer.cpp is the reference
+// (tests/bipo/threads_test.cpp and the parity tests compare them).
+#include <dlfcn.h>
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+
+#include "bipo/error.h"
+#include "bipo/threads.h"
+#include "bipo/transformer.h"
+
+namespace bipo {
+
+namespace {
+
+using Sgemv = void (*)(const char*, const int*, const int*, const float*, const float*, const int*, const float*,
+                       const int*, const float*, float*, const int*);
+using Sgemm = void (*)(const char*, const char*, const int*, const int*, const int*, const float*, const float*,
+                       const int*, const float*, const int*, const float*, float*, const int*);
+
+struct BlasCalls {
+  Sgemv gemv = nullptr;
+  Sgemm gemm = nullptr;
+  BlasCalls() {
+    // The Fortran BLAS that libtorch links (libblas.so.3, OpenBLAS here), resolved at run time.
+    gemv = reinterpret_cast<Sgemv>(dlsym(RTLD_DEFAULT, "sgemv_"));
+    gemm = reinterpret_cast<Sgemm>(dlsym(RTLD_DEFAULT, "sgemm_"));
+  }
+};
+
+const BlasCalls& blas_calls() {
+  static const BlasCalls b;
+  return b;
+}
+
+// y[r, :] = W x[r, :] + bias for r < rows; W row-major [out, in]; x [rows, in]; y [rows, out].
+void dense(const float* w, const float* bias, const float* x, float* y, int rows, int in, int out) {
+  const auto& b = blas_calls();
+  const float one = 1.0f, zero = 0.0f;
+  const float beta = bias ? 1.0f : 0.0f;
+  if (bias)
+    for (int r = 0; r < rows; ++r) std::memcpy(y + static_cast<size_t>(r) * out, bias, sizeof(float) * out);
+  if (rows == 1) {
+    // Row-major W [out, in] is column-major [in, out]: y = W^T(col) x.
+    const int inc = 1;
+    b.gemv("T", &in, &out, &one, w, &in, x, &inc, &beta, y, &inc);
+  } else {
+    // Column-major: Y^T [out, rows] = W^T(col) [out, in] * X^T [in, rows].
+    b.gemm("T", "N", &out, &rows, &in, &one, w, &in, x, &in, bias ? &one : &zero, y, &out);
+  }
+}
+
+// LayerNorm over the last dim (eps 1e-5, biased variance), as torch computes it in float.
+void layer_norm(const float* x, const float* g, const float* beta, float* y, int rows, int C) {
+  for (int r = 0; r < rows; ++r) {
+    const float* xr = x + static_cast<size_t>(r) * C;
+    float* yr = y + static_cast<size_t>(r) * C;
+    double mean = 0.0;
+    for (int c = 0; c < C; ++c) mean += xr[c];
+    mean /= C;
+    double var = 0.0;
+    for (int c = 0; c < C; ++c) {
+      const double d = xr[c] - mean;
+      var += d * d;
+    }
+    var /= C;
+    const float rstd = static_cast<float>(1.0 / std::sqrt(var + 1e-5));
+    const float m = static_cast<float>(mean);
+    for (int c = 0; c < C; ++c) yr[c] = (xr[c] - m) * rstd * g[c] + beta[c];
+  }
+}
+
+struct LinearW {
+  const float* w = nullptr;
+  const float* b = nullptr;
+  int in = 0, out = 0;
+};
+
+struct NormW {
+  const float* g = nullptr;
+  const float* b = nullptr;
+};
+
+LinearW linear_of(const torch::nn::LinearImpl& l) {
+  LinearW r;
+  r.w = l.weight.data_ptr<float>();
+  r.b = l.bias.defined() ? l.bias.data_ptr<float>() : nullptr;
+  r.out = static_cast<int>(l.weight.size(0));
+  r.in = static_cast<int>(l.weight.size(1));
+  return r;
+}
+
+NormW norm_of(const torch::nn::LayerNormImpl& l) { return {l.weight.data_ptr<float>(), l.bias.data_ptr<float>()}; }
+
+bool usable(const torch::Tensor& t) {
+  return !t.defined() || (t.device().is_cpu() && t.scalar_type() == torch::kFloat && t.is_contiguous());
+}
+
+}  // namespace
+
+struct StepWorkspace {
+  int64_t batch = 0;
+  // Per part: the residual stream h, this layer's input z and the next layer's, and scratch.
+  struct Part {
+    torch::Tensor h, z, z_next, x, a, q, k, v, y, hidden, fuse_in, fuse_a, fuse_b, t;
+    std::vector<float> score;  // attention weights of one head
+  };
+  std::vector<Part> parts;
+  // Weights, [part][layer].
+  struct Layer {
+    NormW ln;              // ln[p][i] (fused layers only)
+    std::vector<LinearW> fuse;  // fuse MLP: Linear, GELU pairs
+    NormW ln1, ln2;
+    LinearW key, query, value, proj, fc1, fc2;
+  };
+  std::vector<std::vector<Layer>> layers;
+  std::vector<NormW> ln_f;
+  std::vector<LinearW> head;
+};
+
+std::shared_ptr<StepWorkspace> BipoTransformerImpl::make_step_workspace(int64_t batch) const {
+  if (!blas_calls().gemv || !blas_calls().gemm) return nullptr;
+  for (const auto& p : parameters())
+    if (!usable(p)) return nullptr;
+  const auto& c = config_;
+  const int64_t C = c.embed_dim, B = batch;
+  auto ws = std::make_shared<StepWorkspace>();
+  ws->batch = B;
+  auto buf = [&](int64_t n) { return torch::empty({B, n}); };
+  ws->parts.resize(kNumParts);
+  for (auto& p : ws->parts) {
+    p.h = buf(C), p.z = buf(C), p.z_next = buf(C), p.x = buf(C), p.a = buf(C);
+    p.q = buf(C), p.k = buf(C), p.v = buf(C), p.y = buf(C), p.t = buf(C);
+    p.hidden = buf(c.fc_rate * C);
+    p.fuse_in = buf(c.fuse_in());
+    p.fuse_a = torch::empty({B * std::max(c.fuse_hidden(), C)});
+    p.fuse_b = torch::empty({B * std::max(c.fuse_hidden(), C)});
+    p.score.resize(static_cast<size_t>(c.block_size));
+  }
+  ws->layers.resize(kNumParts);
+  for (int p = 0; p < kNumParts; ++p) {
+    for (int64_t i = 0; i < c.num_layers; ++i) {
+      StepWorkspace::Layer L;
+      if (c.use_fuse && i != 0) {
+        L.ln = norm_of(*ln[p][i]);
+        for (const auto& m : fuse[p][i]->mlp->children())
+          if (const auto* lin = m->as<torch::nn::Linear>()) L.fuse.push_back(linear_of(*lin));
+      }
+      const auto& blk = *blocks[p][i];
+      L.ln1 = norm_of(*blk.ln1);
+      L.ln2 = norm_of(*blk.ln2);
+      L.key = linear_of(*blk.attn->key);
+      L.query = linear_of(*blk.attn->query);
+      L.value = linear_of(*blk.attn->value);
+      L.proj = linear_of(*blk.attn->proj);
+      const auto mods = blk.mlp->children();
+      if (mods.size() < 3) return nullptr;
+      const auto* fc1 = mods[0]->as<torch::nn::Linear>();
+      const auto* fc2 = mods[2]->as<torch::nn::Linear>();
+      if (!fc1 || !fc2) return nullptr;
+      L.fc1 = linear_of(*fc1);
+      L.fc2 = linear_of(*fc2);
+      ws->layers[p].push_back(std::move(L));
+    }
+    ws->ln_f.push_back(norm_of(*ln_f[p]));
+    ws->head.push_back(linear_of(*head[p]));
+  }
+  return ws;
+}
+
+std::vector<torch::Tensor> BipoTransformerImpl::raw_step(KvCache& cache, const torch::Tensor& cond,
+                                                         const torch::Tensor& last_ids) {
+  auto& ws = *cache.work;
+  const auto& c = config_;
+  const int64_t pos = cache.length, B = cache.batch, L = c.num_layers;
+  if (ws.batch != B) throw Error(fmt::format("transformer: step workspace for batch {}, cache of batch {}", ws.batch, B));
+  const int C = static_cast<int>(c.embed_dim), H = static_cast<int>(c.n_head), hs = C / H;
+  const int rows = static_cast<int>(B), T = static_cast<int>(c.block_size);
+  const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(hs)));
+  const float alpha = static_cast<float>(c.alpha);
+  // Embeddings: the condition at position 0, else the token embedding of last_ids.
+  for (int p = 0; p < kNumParts; ++p) {
+    auto& P = ws.parts[static_cast<size_t>(p)];
+    auto e = pos == 0 ? cond.select(1, p) : tok_emb[p]->forward(last_ids.select(1, p));  // [B, C]
+    P.h.copy_(e + pos_embed_1[p]->embed.select(0, pos));
+    P.z.copy_(P.h);
+  }
+  std::vector<torch::Tensor> logits(kNumParts);
+  for (int64_t i = 0; i < L; ++i) {
+    const bool fused = c.use_fuse && i != 0;
+    const bool fused_next = c.use_fuse && i + 1 < L;
+    parallel_parts(kNumParts, [&](int p) {
+      auto& P = ws.parts[static_cast<size_t>(p)];
+      const auto& W = ws.layers[static_cast<size_t>(p)][static_cast<size_t>(i)];
+      float* x = P.x.data_ptr<float>();
+      const float* z = P.z.data_ptr<float>();
+      std::memcpy(x, z, sizeof(float) * rows * C);
+      if (fused) {
+        // x = z + alpha * MLP(cat of the other parts' z), GELU after every Linear.
+        float* in = P.fuse_in.data_ptr<float>();
+        const int n_in = (kNumParts - 1) * C;
+        for (int r = 0; r < rows; ++r) {
+          int off = 0;
+          for (int q = 0; q < kNumParts; ++q) {
+            if (q == p) continue;
+            std::memcpy(in + static_cast<size_t>(r) * n_in + off,
+                        ws.parts[static_cast<size_t>(q)].z.data_ptr<float>() + static_cast<size_t>(r) * C,
+                        sizeof(float) * C);
+            off += C;
+          }
+        }
+        // Ping-pong between two flat buffers, each viewed as [B, out] (contiguous).
+        torch::Tensor cur = P.fuse_in;
+        for (size_t j = 0; j < W.fuse.size(); ++j) {
+          const auto& lw = W.fuse[j];
+          auto out = (j % 2 == 0 ? P.fuse_a : P.fuse_b).narrow(0, 0, B * lw.out).view({B, lw.out});
+          dense(lw.w, lw.b, cur.data_ptr<float>(), out.data_ptr<float>(), rows, lw.in, lw.out);
+          at::gelu_out(out, out);
+          cur = out;
+        }
+        const float* m = cur.data_ptr<float>();
+        for (int e = 0; e < rows * C; ++e) x[e] += alpha * m[e];
+      }
+      // Attention over the cache: rows 0..pos of part p, layer i.
+      float* a = P.a.data_ptr<float>();
+      layer_norm(x, W.ln1.g, W.ln1.b, a, rows, C);
+      float* q = P.q.data_ptr<float>();
+      float* k = P.k.data_ptr<float>();
+      float* v = P.v.data_ptr<float>();
+      dense(W.key.w, W.key.b, a, k, rows, C, C);
+      dense(W.query.w, W.query.b, a, q, rows, C, C);
+      dense(W.value.w, W.value.b, a, v, rows, C, C);
+      const int64_t ci = i * kNumParts + p;
+      float* kc = cache.k[static_cast<size_t>(ci)].data_ptr<float>();
+      float* vc = cache.v[static_cast<size_t>(ci)].data_ptr<float>();
+      float* y = P.y.data_ptr<float>();
+      float* score = P.score.data();
+      for (int b = 0; b < rows; ++b) {
+        for (int h = 0; h < H; ++h) {
+          float* kb = kc + ((static_cast<size_t>(b) * H + h) * T) * hs;
+          float* vb = vc + ((static_cast<size_t>(b) * H + h) * T) * hs;
+          std::memcpy(kb + pos * hs, k + static_cast<size_t>(b) * C + h * hs, sizeof(float) * hs);
+          std::memcpy(vb + pos * hs, v + static_cast<size_t>(b) * C + h * hs, sizeof(float) * hs);
+          const float* qh = q + static_cast<size_t>(b) * C + h * hs;
+          float mx = -std::numeric_limits<float>::infinity();
+          for (int64_t j = 0; j <= pos; ++j) {
+            float s = 0.0f;
+            for (int d = 0; d < hs; ++d) s += qh[d] * kb[j * hs + d];
+            score[j] = s * scale;
+            mx = std::max(mx, score[j]);
+          }
+          float sum = 0.0f;
+          for (int64_t j = 0; j <= pos; ++j) {
+            score[j] = std::exp(score[j] - mx);
+            sum += score[j];
+          }
+          float* yh = y + static_cast<size_t>(b) * C + h * hs;
+          std::fill(yh, yh + hs, 0.0f);
+          for (int64_t j = 0; j <= pos; ++j) {
+            const float w = score[j] / sum;
+            for (int d = 0; d < hs; ++d) yh[d] += w * vb[j * hs + d];
+          }
+        }
+      }
+      float* t = P.t.data_ptr<float>();
+      dense(W.proj.w, W.proj.b, y, t, rows, C, C);
+      for (int e = 0; e < rows * C; ++e) x[e] += t[e];
+      // MLP.
+      layer_norm(x, W.ln2.g, W.ln2.b, a, rows, C);
+      float* hid = P.hidden.data_ptr<float>();
+      const int F = W.fc1.out;
+      dense(W.fc1.w, W.fc1.b, a, hid, rows, C, F);
+      at::gelu_out(P.hidden, P.hidden);
+      dense(W.fc2.w, W.fc2.b, hid, t, rows, F, C);
+      float* hp = P.h.data_ptr<float>();
+      for (int e = 0; e < rows * C; ++e) hp[e] = x[e] + t[e];
+      if (i + 1 < L) {
+        float* zn = P.z_next.data_ptr<float>();
+        if (fused_next) {
+          const auto& next = ws.layers[static_cast<size_t>(p)][static_cast<size_t>(i + 1)].ln;
+          layer_norm(hp, next.g, next.b, zn, rows, C);
+        } else {
+          std::memcpy(zn, hp, sizeof(float) * rows * C);
+        }
+      } else {
+        layer_norm(hp, ws.ln_f[static_cast<size_t>(p)].g, ws.ln_f[static_cast<size_t>(p)].b, a, rows, C);
+        const auto& hw = ws.head[static_cast<size_t>(p)];
+        auto out = torch::empty({B, kNumClasses});
+        dense(hw.w, hw.b, a, out.data_ptr<float>(), rows, C, hw.out);
+        logits[static_cast<size_t>(p)] = out;
+      }
+    });
+    for (auto& P : ws.parts) std::swap(P.z, P.z_next);
+  }
+  cache.length = pos + 1;
+  return logits;
+}
+
+}  // namespace bipo
