@@ -2,7 +2,7 @@
 //
 //   bench_generate_torch [--config paper|small|default] [--batch B] [--threads N] [--passes K]
 //                        [--steps S] [--repeat R] [--default-malloc] [--gemm] [--refine-passes K]
-//                        [--no-recompute] [--part-threads N]
+//                        [--no-recompute] [--part-threads N] [--torch-modules]
 //
 // Reports ms per batch and per motion for: the AR phase with the KV cache, the AR phase
 // recomputing the prefix (the official code path), the refinement, a full generation with and
@@ -12,6 +12,8 @@
 // (default 5) also times the fast, not bit-exact refinement of K whole-sequence passes.
 // --part-threads N sets the pool that runs the six parts of an inference forward
 // (bipo/threads.h; default from BIPO_THREADS / OPENBLAS_NUM_THREADS / the CPUs).
+// --torch-modules times the AR steps and refinement passes through the torch modules instead
+// of the raw-buffer path (transformer_step.cpp), for an A/B in one run.
 #include <torch/torch.h>
 
 #include <sys/resource.h>
@@ -58,7 +60,7 @@ int main(int argc, char** argv) {
   std::string config = "small";
   int64_t batch = 1, passes = 25, steps = 51, fast_passes = 5;
   int threads = 0, repeat = 1, part_pool = 0;
-  bool keep_memory = true, gemm = false, recompute = true;
+  bool keep_memory = true, gemm = false, recompute = true, raw = true;
   for (int i = 1; i < argc; ++i) {
     auto next = [&]() -> const char* {
       if (i + 1 >= argc) {
@@ -78,6 +80,7 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--refine-passes")) fast_passes = std::atol(next());
     else if (!std::strcmp(argv[i], "--no-recompute")) recompute = false;  // skip the official AR path
     else if (!std::strcmp(argv[i], "--part-threads")) part_pool = std::atoi(next());
+    else if (!std::strcmp(argv[i], "--torch-modules")) raw = false;
     else {
       std::fprintf(stderr, "bench_generate_torch: unknown argument '%s'\n", argv[i]);
       return 2;
@@ -102,14 +105,15 @@ int main(int argc, char** argv) {
   torch::manual_seed(1);
   BipoTransformer model(cfg);
   model->eval();
+  model->raw_inference = raw;
   torch::NoGradGuard ng;
   const auto clip = torch::randn({batch, cfg.clip_dim});
   const char* blas = std::getenv("OPENBLAS_NUM_THREADS");
   std::printf("config %s (6 x %ld, %ld layers, %ld heads), batch %ld, torch threads %d, OPENBLAS_NUM_THREADS %s "
-              "(OpenBLAS reports %d), part threads %d, malloc %s\n",
+              "(OpenBLAS reports %d), part threads %d, %s, malloc %s\n",
               config.c_str(), (long)cfg.embed_dim, (long)cfg.num_layers, (long)cfg.n_head, (long)batch,
               torch::get_num_threads(), blas ? blas : "(unset)", blas_threads(), part_threads(),
-              keep_memory ? "keep freed memory" : "default");
+              raw ? "raw inference path" : "torch modules", keep_memory ? "keep freed memory" : "default");
   const int64_t T = cfg.max_tokens();
   if (gemm) {
     // Six per-part Linear layers vs one stacked baddbmm over [6, N, in] x [6, in, out], at the
@@ -160,7 +164,7 @@ int main(int argc, char** argv) {
     auto gen = at::detail::createCPUGenerator(1);
     long faults = 0;
     const double ms = best_of(repeat, [&] {
-      auto cache = model->make_cache(batch);
+      auto cache = model->make_cache(batch, raw);
       torch::Tensor last;
       for (int64_t k = 0; k < S; ++k) {
         const long f0 = minor_faults();

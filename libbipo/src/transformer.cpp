@@ -496,6 +496,7 @@ std::vector<torch::Tensor> BipoTransformerImpl::forward_bi(const torch::Tensor& 
   }
   // With only_position, the last layer computes that row alone (its keys and values still
   // come from every row), and the head reads it.
+  if (raw_inference && opt.occlusion_prob <= 0.0 && raw_usable()) return raw_bi_layers(h, masks, opt.only_position);
   run_layers(h, masks, opt, opt.only_position);
   std::vector<torch::Tensor> logits(kNumParts);
   for_each_part([&](int p) { logits[p] = linear(head[p], ln_f[p]->forward(h[p])); });

@@ -12,6 +12,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <mutex>
 
 #include "bipo/error.h"
 #include "bipo/threads.h"
@@ -126,6 +127,13 @@ struct StepWorkspace {
   std::vector<LinearW> head;
 };
 
+bool BipoTransformerImpl::raw_usable() const {
+  if (!blas_calls().gemv || !blas_calls().gemm || c10::GradMode::is_enabled()) return false;
+  for (const auto& p : parameters())
+    if (!usable(p)) return false;
+  return true;
+}
+
 std::shared_ptr<StepWorkspace> BipoTransformerImpl::make_step_workspace(int64_t batch) const {
   if (!blas_calls().gemv || !blas_calls().gemm) return nullptr;
   for (const auto& p : parameters())
@@ -134,6 +142,7 @@ std::shared_ptr<StepWorkspace> BipoTransformerImpl::make_step_workspace(int64_t 
   const int64_t C = c.embed_dim, B = batch;
   auto ws = std::make_shared<StepWorkspace>();
   ws->batch = B;
+  if (!collect_weights(*ws)) return nullptr;
   auto buf = [&](int64_t n) { return torch::empty({B, n}); };
   ws->parts.resize(kNumParts);
   for (auto& p : ws->parts) {
@@ -145,7 +154,14 @@ std::shared_ptr<StepWorkspace> BipoTransformerImpl::make_step_workspace(int64_t 
     p.fuse_b = torch::empty({B * std::max(c.fuse_hidden(), C)});
     p.score.resize(static_cast<size_t>(c.block_size));
   }
-  ws->layers.resize(kNumParts);
+  return ws;
+}
+
+bool BipoTransformerImpl::collect_weights(StepWorkspace& w) const {
+  const auto& c = config_;
+  w.layers.assign(kNumParts, {});
+  w.ln_f.clear();
+  w.head.clear();
   for (int p = 0; p < kNumParts; ++p) {
     for (int64_t i = 0; i < c.num_layers; ++i) {
       StepWorkspace::Layer L;
@@ -162,18 +178,18 @@ std::shared_ptr<StepWorkspace> BipoTransformerImpl::make_step_workspace(int64_t 
       L.value = linear_of(*blk.attn->value);
       L.proj = linear_of(*blk.attn->proj);
       const auto mods = blk.mlp->children();
-      if (mods.size() < 3) return nullptr;
+      if (mods.size() < 3) return false;
       const auto* fc1 = mods[0]->as<torch::nn::Linear>();
       const auto* fc2 = mods[2]->as<torch::nn::Linear>();
-      if (!fc1 || !fc2) return nullptr;
+      if (!fc1 || !fc2) return false;
       L.fc1 = linear_of(*fc1);
       L.fc2 = linear_of(*fc2);
-      ws->layers[p].push_back(std::move(L));
+      w.layers[static_cast<size_t>(p)].push_back(std::move(L));
     }
-    ws->ln_f.push_back(norm_of(*ln_f[p]));
-    ws->head.push_back(linear_of(*head[p]));
+    w.ln_f.push_back(norm_of(*ln_f[p]));
+    w.head.push_back(linear_of(*head[p]));
   }
-  return ws;
+  return true;
 }
 
 std::vector<torch::Tensor> BipoTransformerImpl::raw_step(KvCache& cache, const torch::Tensor& cond,
@@ -302,6 +318,189 @@ std::vector<torch::Tensor> BipoTransformerImpl::raw_step(KvCache& cache, const t
   }
   cache.length = pos + 1;
   return logits;
+}
+
+}  // namespace bipo
+
+namespace bipo {
+
+namespace {
+
+// softmax over each of `rows` rows of n scores, after adding the additive mask rows.
+void masked_softmax(float* s, const float* mask, int rows, int n) {
+  for (int i = 0; i < rows; ++i) {
+    float* r = s + static_cast<size_t>(i) * n;
+    const float* m = mask + static_cast<size_t>(i) * n;
+    float mx = -std::numeric_limits<float>::infinity();
+    for (int j = 0; j < n; ++j) {
+      r[j] += m[j];
+      mx = std::max(mx, r[j]);
+    }
+    float sum = 0.0f;
+    for (int j = 0; j < n; ++j) {
+      r[j] = std::exp(r[j] - mx);
+      sum += r[j];
+    }
+    const float inv = 1.0f / sum;
+    for (int j = 0; j < n; ++j) r[j] *= inv;
+  }
+}
+
+// Multi-head attention of nq query rows (q, row stride ldq) over the T key/value rows (row
+// stride C) of one sequence; mask [nq, T] additive; y [nq, C] (row stride ldy).
+void attend(const float* q, int ldq, const float* k, const float* v, const float* mask, float* y, int ldy, int nq,
+            int T, int C, int H, float scale, float* scores) {
+  const auto& b = blas_calls();
+  const int hs = C / H;
+  const float one = 1.0f, zero = 0.0f;
+  for (int h = 0; h < H; ++h) {
+    // scores [nq, T] row-major = column-major [T, nq] = K_h Q_h^T.
+    b.gemm("T", "N", &T, &nq, &hs, &scale, k + h * hs, &C, q + h * hs, &ldq, &zero, scores, &T);
+    masked_softmax(scores, mask, nq, T);
+    // y_h [nq, hs] row-major = column-major [hs, nq] = V_h^T(col) P^T.
+    b.gemm("N", "N", &hs, &nq, &T, &one, v + h * hs, &C, scores, &T, &zero, y + h * hs, &ldy);
+  }
+}
+
+}  // namespace
+
+struct BiWorkspace {
+  int64_t rows = 0;  // B * T2
+  struct Part {
+    torch::Tensor h, z, z_next, x, a, q, k, v, y, t, hidden, fuse_in, fuse_a, fuse_b, scores;
+  };
+  std::vector<Part> parts;
+  StepWorkspace weights;
+};
+
+std::vector<torch::Tensor> BipoTransformerImpl::raw_bi_layers(const std::vector<torch::Tensor>& h_in,
+                                                              const std::vector<torch::Tensor>& masks,
+                                                              int64_t last_row) {
+  const auto& c = config_;
+  const int64_t B = h_in[0].size(0), T2 = h_in[0].size(1), R = B * T2, L = c.num_layers;
+  const int C = static_cast<int>(c.embed_dim), H = static_cast<int>(c.n_head);
+  const int rows = static_cast<int>(R), T = static_cast<int>(T2);
+  const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(C / H)));
+  const float alpha = static_cast<float>(c.alpha);
+  std::lock_guard<std::mutex> lock(bi_mutex_);
+  if (!bi_work_ || bi_work_->rows != R) {
+    auto w = std::make_shared<BiWorkspace>();
+    w->rows = R;
+    const int64_t F = c.fc_rate * c.embed_dim, M = std::max(c.fuse_hidden(), c.embed_dim);
+    w->parts.resize(kNumParts);
+    for (auto& P : w->parts) {
+      for (auto* t : {&P.h, &P.z, &P.z_next, &P.x, &P.a, &P.q, &P.k, &P.v, &P.y, &P.t}) *t = torch::empty({R, c.embed_dim});
+      P.hidden = torch::empty({R, F});
+      P.fuse_in = torch::empty({R, c.fuse_in()});
+      P.fuse_a = torch::empty({R * M});
+      P.fuse_b = torch::empty({R * M});
+      P.scores = torch::empty({T2 * T2});
+    }
+    bi_work_ = w;
+  }
+  auto& ws = *bi_work_;
+  // The weights' addresses are read at every pass: cheap, and never stale.
+  if (!collect_weights(ws.weights)) throw Error("transformer: unexpected module layout for the raw pass");
+  for (int p = 0; p < kNumParts; ++p) {
+    auto& P = ws.parts[static_cast<size_t>(p)];
+    P.h.copy_(h_in[static_cast<size_t>(p)].reshape({R, C}));
+    P.z.copy_(P.h);
+  }
+  const bool one_row = last_row >= 0;
+  std::vector<torch::Tensor> out(kNumParts);
+  for (int64_t i = 0; i < L; ++i) {
+    const bool fused = c.use_fuse && i != 0;
+    const bool fused_next = c.use_fuse && i + 1 < L;
+    const bool last = i + 1 == L;
+    parallel_parts(kNumParts, [&](int p) {
+      auto& P = ws.parts[static_cast<size_t>(p)];
+      const auto& W = ws.weights.layers[static_cast<size_t>(p)][static_cast<size_t>(i)];
+      float* x = P.x.data_ptr<float>();
+      std::memcpy(x, P.z.data_ptr<float>(), sizeof(float) * rows * C);
+      if (fused) {
+        float* in = P.fuse_in.data_ptr<float>();
+        const int n_in = (kNumParts - 1) * C;
+        int off = 0;
+        for (int q = 0; q < kNumParts; ++q) {
+          if (q == p) continue;
+          const float* zq = ws.parts[static_cast<size_t>(q)].z.data_ptr<float>();
+          for (int r = 0; r < rows; ++r)
+            std::memcpy(in + static_cast<size_t>(r) * n_in + off, zq + static_cast<size_t>(r) * C, sizeof(float) * C);
+          off += C;
+        }
+        torch::Tensor cur = P.fuse_in;
+        for (size_t j = 0; j < W.fuse.size(); ++j) {
+          const auto& lw = W.fuse[j];
+          auto o = (j % 2 == 0 ? P.fuse_a : P.fuse_b).narrow(0, 0, R * lw.out).view({R, lw.out});
+          dense(lw.w, lw.b, cur.data_ptr<float>(), o.data_ptr<float>(), rows, lw.in, lw.out);
+          at::gelu_out(o, o);
+          cur = o;
+        }
+        const float* m = cur.data_ptr<float>();
+        for (int e = 0; e < rows * C; ++e) x[e] += alpha * m[e];
+      }
+      float* a = P.a.data_ptr<float>();
+      layer_norm(x, W.ln1.g, W.ln1.b, a, rows, C);
+      float* k = P.k.data_ptr<float>();
+      float* v = P.v.data_ptr<float>();
+      float* q = P.q.data_ptr<float>();
+      float* y = P.y.data_ptr<float>();
+      float* t = P.t.data_ptr<float>();
+      float* sc = P.scores.data_ptr<float>();
+      dense(W.key.w, W.key.b, a, k, rows, C, C);
+      dense(W.value.w, W.value.b, a, v, rows, C, C);
+      const float* mask = masks[static_cast<size_t>(p)].data_ptr<float>();  // [B, 1, T2, T2]
+      // The rows this layer outputs: every row, or in the last layer the one that is read.
+      const int n_out = (last && one_row) ? static_cast<int>(B) : rows;
+      if (last && one_row) {
+        // Gather row last_row of each sequence: x and a -> [B, C].
+        for (int b = 0; b < static_cast<int>(B); ++b) {
+          std::memcpy(t + static_cast<size_t>(b) * C, a + (static_cast<size_t>(b) * T + last_row) * C, sizeof(float) * C);
+          std::memcpy(y + static_cast<size_t>(b) * C, x + (static_cast<size_t>(b) * T + last_row) * C, sizeof(float) * C);
+        }
+        std::memcpy(x, y, sizeof(float) * n_out * C);  // x now holds the B rows
+        dense(W.query.w, W.query.b, t, q, n_out, C, C);
+        for (int b = 0; b < static_cast<int>(B); ++b)
+          attend(q + static_cast<size_t>(b) * C, C, k + static_cast<size_t>(b) * T * C, v + static_cast<size_t>(b) * T * C,
+                 mask + (static_cast<size_t>(b) * T + last_row) * T, y + static_cast<size_t>(b) * C, C, 1, T, C, H,
+                 scale, sc);
+      } else {
+        dense(W.query.w, W.query.b, a, q, rows, C, C);
+        for (int b = 0; b < static_cast<int>(B); ++b) {
+          const size_t o = static_cast<size_t>(b) * T * C;
+          attend(q + o, C, k + o, v + o, mask + static_cast<size_t>(b) * T * T, y + o, C, T, T, C, H, scale, sc);
+        }
+      }
+      dense(W.proj.w, W.proj.b, y, t, n_out, C, C);
+      for (int e = 0; e < n_out * C; ++e) x[e] += t[e];
+      layer_norm(x, W.ln2.g, W.ln2.b, a, n_out, C);
+      const int F = W.fc1.out;
+      auto hid = P.hidden.narrow(0, 0, n_out);
+      dense(W.fc1.w, W.fc1.b, a, hid.data_ptr<float>(), n_out, C, F);
+      at::gelu_out(hid, hid);
+      dense(W.fc2.w, W.fc2.b, hid.data_ptr<float>(), t, n_out, F, C);
+      float* hp = P.h.data_ptr<float>();
+      for (int e = 0; e < n_out * C; ++e) hp[e] = x[e] + t[e];
+      if (!last) {
+        float* zn = P.z_next.data_ptr<float>();
+        if (fused_next) {
+          const auto& next = ws.weights.layers[static_cast<size_t>(p)][static_cast<size_t>(i + 1)].ln;
+          layer_norm(hp, next.g, next.b, zn, rows, C);
+        } else {
+          std::memcpy(zn, hp, sizeof(float) * rows * C);
+        }
+      } else {
+        // ln_f and the head.
+        layer_norm(hp, ws.weights.ln_f[static_cast<size_t>(p)].g, ws.weights.ln_f[static_cast<size_t>(p)].b, a, n_out, C);
+        const auto& hw = ws.weights.head[static_cast<size_t>(p)];
+        auto lo = torch::empty({B, one_row ? 1 : T2, kNumClasses});
+        dense(hw.w, hw.b, a, lo.data_ptr<float>(), n_out, C, hw.out);
+        out[static_cast<size_t>(p)] = lo;
+      }
+    });
+    for (auto& P : ws.parts) std::swap(P.z, P.z_next);
+  }
+  return out;
 }
 
 }  // namespace bipo

@@ -151,6 +151,41 @@ TEST_CASE("the raw AR step agrees with the torch step", "[threads][kv]") {
   }
 }
 
+TEST_CASE("the raw bidirectional pass agrees with the torch modules", "[threads][bi]") {
+  torch::NoGradGuard ng;
+  for (bool fuse : {true, false}) {
+    torch::manual_seed(9);
+    auto cfg = small_config();
+    cfg.use_fuse = fuse;
+    BipoTransformer model(cfg);
+    model->eval();
+    for (int64_t B : {1, 2}) {
+      const int64_t t = cfg.max_tokens();
+      const auto clip = torch::randn({B, 16});
+      auto ids = torch::randint(0, kNumCodes, {B, kNumParts, t});
+      ids.slice(2, 0, t, 2).fill_(kMaskId);  // as in the refinement
+      ids[0][1][3] = kMaskId;
+      for (int64_t row : {int64_t{-1}, int64_t{0}, int64_t{3}, t + 1}) {
+        ForwardOptions fo;
+        fo.only_position = row;
+        model->raw_inference = true;
+        const auto a = model->forward_bi(ids, clip, {}, fo);
+        model->raw_inference = false;
+        const auto b = model->forward_bi(ids, clip, {}, fo);
+        for (int p = 0; p < kNumParts; ++p) {
+          const auto& x = a[static_cast<size_t>(p)];
+          const auto& y = b[static_cast<size_t>(p)];
+          INFO("fuse " << fuse << ", batch " << B << ", row " << row << ", part " << p);
+          REQUIRE(x.sizes() == y.sizes());
+          INFO("max diff " << (x - y).abs().max().item<float>());
+          CHECK(torch::allclose(x, y, 1e-5, 1e-5));
+        }
+      }
+    }
+    model->raw_inference = true;
+  }
+}
+
 TEST_CASE("greedy generation gives the same tokens for every pool size", "[threads]") {
   PoolSize keep;
   torch::manual_seed(11);

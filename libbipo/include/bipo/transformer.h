@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <vector>
@@ -139,6 +140,7 @@ struct ForwardOptions {
 };
 
 struct StepWorkspace;  // transformer_step.cpp
+struct BiWorkspace;
 
 // Keys and values of the AR phase, for every part and layer.
 struct KvCache {
@@ -179,6 +181,11 @@ struct BipoTransformerImpl : torch::nn::Module {
 
   const TransformerConfig& config() const { return config_; }
 
+  // Inference bidirectional passes (no autograd, no occlusion) on raw buffers with one BLAS call
+  // per Linear (transformer_step.cpp), within float rounding of the torch modules' forward,
+  // which false selects.
+  bool raw_inference = true;
+
   // Per part p (official names "<part>_tok_emb", ...).
   std::vector<torch::nn::Embedding> tok_emb;
   std::vector<torch::nn::Linear> cond_emb;
@@ -197,6 +204,16 @@ struct BipoTransformerImpl : torch::nn::Module {
                   const ForwardOptions& opt, int64_t last_row = -1);
   std::vector<bool> draw_occlusion(const ForwardOptions& opt);
   std::shared_ptr<StepWorkspace> make_step_workspace(int64_t batch) const;  // null if unusable
+  bool collect_weights(StepWorkspace& w) const;
+  // The raw path applies: no autograd, float CPU contiguous weights, the BLAS found.
+  bool raw_usable() const;
+  // The layers and head of an inference bidirectional pass on raw buffers (one BLAS call per
+  // Linear and per attention head): h 6 x [B, T2, C] embedded, masks 6 additive [B, 1, T2, T2]
+  // -> 6 logits [B, 1 or T2, 513].
+  std::vector<torch::Tensor> raw_bi_layers(const std::vector<torch::Tensor>& h, const std::vector<torch::Tensor>& masks,
+                                           int64_t last_row);
+  std::shared_ptr<BiWorkspace> bi_work_;
+  std::mutex bi_mutex_;
   std::vector<torch::Tensor> raw_step(KvCache& cache, const torch::Tensor& cond, const torch::Tensor& last_ids);
   // f(p) for every part: on the part pool in inference (no autograd), else in order.
   void for_each_part(const std::function<void(int)>& f) const;
