@@ -6,6 +6,7 @@
 
 #include "bipo/convert.h"
 #include "bipo/error.h"
+#include "bipo/threads.h"
 #include "bipo/state_dict.h"
 #include "motion/core/error.h"
 #include "motion/core/parts.h"
@@ -255,7 +256,11 @@ std::vector<motion::Array<int32_t>> Tokenizer::tokenize(const std::vector<motion
       auto x = torch::empty({static_cast<int64_t>(nb), T, norm_.dim()});
       for (size_t b = 0; b < nb; ++b)
         std::memcpy(x[b].data_ptr(), clips[ids[b0 + b]].ptr(), sizeof(float) * T * norm_.dim());
-      const auto codes = net_->encode(split(normalize(x.to(device_))));
+      std::vector<torch::Tensor> codes;
+      {
+        ScopedBlasThreads one(1);  // the same bytes for every BLAS thread count
+        codes = net_->encode(split(normalize(x.to(device_))));
+      }
       auto stacked = torch::stack(codes, 1).to(torch::kCPU, torch::kInt32).contiguous();  // [B, P, L]
       for (size_t b = 0; b < nb; ++b) out[ids[b0 + b]] = to_int32_array(stacked[b]);
     }
@@ -296,7 +301,11 @@ std::vector<motion::FloatArray> Tokenizer::detokenize(const std::vector<motion::
       const auto xd = x.to(device_, torch::kInt64);
       std::vector<torch::Tensor> idx;
       for (int p = 0; p < cfg_.n_parts(); ++p) idx.push_back(xd.select(1, p));
-      const auto feats = denormalize(merge(net_->decode(idx))).to(torch::kCPU).contiguous();
+      torch::Tensor feats;
+      {
+        ScopedBlasThreads one(1);  // the same bytes for every BLAS thread count
+        feats = denormalize(merge(net_->decode(idx))).to(torch::kCPU).contiguous();
+      }
       for (size_t b = 0; b < nb; ++b) out[ids[b0 + b]] = to_float_array(feats[b]);
     }
   }

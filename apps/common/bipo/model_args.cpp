@@ -54,10 +54,10 @@ CLI::Option* add_tokenizer_model(CLI::App& cli, CommonOptions& o, const std::str
 
 void apply_threads(const CommonOptions& o) {
   if (o.threads <= 0) return;
-  // torch's intra-op pool, OpenBLAS's pool, and the pool that runs the six parts of a
-  // transformer forward (bipo/threads.h; it gives every part one BLAS thread).
+  // torch's intra-op pool and the pool that runs the six parts of a transformer forward
+  // (bipo/threads.h; it gives every part one BLAS thread). OpenBLAS's own pool follows
+  // OPENBLAS_NUM_THREADS: with 2 torch and 2 BLAS threads the VQ decoder's output bytes change.
   bipo::set_torch_threads(o.threads);
-  bipo::set_blas_threads(o.threads);
   bipo::set_part_threads(std::min(o.threads, 6));
 }
 

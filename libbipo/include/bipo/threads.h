@@ -30,4 +30,22 @@ void parallel_parts(int n, const std::function<void(int)>& f);
 int blas_threads();
 void set_blas_threads(int n);
 
+// Sets OpenBLAS to n threads for a scope and restores the count after. The tokenizer's encode
+// and decode run on one BLAS thread: OpenBLAS splits its convolutions' GEMMs by the thread
+// count, and the decoded features' bytes changed with it (tests/apps/determinism.cmake).
+class ScopedBlasThreads {
+ public:
+  explicit ScopedBlasThreads(int n) : before_(blas_threads()) {
+    if (before_ > 0 && before_ != n) set_blas_threads(n);
+  }
+  ~ScopedBlasThreads() {
+    if (before_ > 0 && blas_threads() != before_) set_blas_threads(before_);
+  }
+  ScopedBlasThreads(const ScopedBlasThreads&) = delete;
+  ScopedBlasThreads& operator=(const ScopedBlasThreads&) = delete;
+
+ private:
+  int before_;
+};
+
 }  // namespace bipo
