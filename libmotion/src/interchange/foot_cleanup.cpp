@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <cmath>
 
 #include "motion/core/error.h"
@@ -36,16 +37,29 @@ void FootCleanupOptions::validate() const {
   if (!(threshold > 0)) throw Error(fmt::format("foot cleanup: threshold must be > 0, got {}", threshold));
 }
 
-DoubleArray contacts_from_joints(const Skeleton& skel, const DoubleArray& joints, double threshold) {
+DoubleArray contacts_from_joints(const Skeleton& skel, const DoubleArray& joints, double threshold,
+                                 double max_height) {
   check(skel, joints, "foot contacts");
+  if (!(threshold > 0) || !std::isfinite(threshold))
+    throw Error(fmt::format("foot contacts: threshold must be finite and > 0, got {}", threshold));
+  if (!(max_height >= 0) || !std::isfinite(max_height))
+    throw Error(fmt::format("foot contacts: max height must be finite and >= 0 (0 = no height test), got {}",
+                            max_height));
   const int nj = skel.n_joints;
   const int64_t nt = joints.dim(0);
   const int feet[4] = {skel.foot_left[0], skel.foot_left[1], skel.foot_right[0], skel.foot_right[1]};
+  double floor[4];
+  for (int k = 0; k < 4; ++k) {
+    floor[k] = get(joints, 0, feet[k], nj).y();
+    for (int64_t t = 1; t < nt; ++t) floor[k] = std::min(floor[k], get(joints, t, feet[k], nj).y());
+  }
   DoubleArray c({nt, 4});
   for (int64_t t = 0; t + 1 < nt; ++t)
-    for (int k = 0; k < 4; ++k)
-      c.data[static_cast<size_t>(t * 4 + k)] =
-          (get(joints, t + 1, feet[k], nj) - get(joints, t, feet[k], nj)).squaredNorm() < threshold ? 1.0 : 0.0;
+    for (int k = 0; k < 4; ++k) {
+      const bool still = (get(joints, t + 1, feet[k], nj) - get(joints, t, feet[k], nj)).squaredNorm() < threshold;
+      const bool low = max_height <= 0 || get(joints, t, feet[k], nj).y() - floor[k] < max_height;
+      c.data[static_cast<size_t>(t * 4 + k)] = still && low ? 1.0 : 0.0;
+    }
   if (nt >= 2)
     for (int k = 0; k < 4; ++k) c.data[static_cast<size_t>((nt - 1) * 4 + k)] = c.data[static_cast<size_t>((nt - 2) * 4 + k)];
   return c;

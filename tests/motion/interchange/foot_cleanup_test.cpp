@@ -54,3 +54,62 @@ TEST_CASE("contacts_from_joints follows the feature pipeline threshold", "[feet]
   CHECK(c.data[2] == 1.0);
   CHECK(c.data[8] == c.data[4]);  // last frame repeats
 }
+
+TEST_CASE("contacts_from_joints on HumanML3D's joints equals the features' contact channels", "[feet][golden]") {
+  const auto& skel = Skeleton::t2m();
+  const auto root = bipo_test::data_path("humanml3d-samples");
+  int n = 0;
+  for (const auto& e : std::filesystem::directory_iterator(root + "/new_joints")) {
+    const std::string id = e.path().stem().string();
+    INFO(id);
+    const DoubleArray joints = read_npy_f64(e.path().string());
+    const FloatArray feats = read_npy_f32(root + "/new_joint_vecs/" + id + ".npy");
+    const DoubleArray given = contacts_from_features(feats);
+    const DoubleArray ours = contacts_from_joints(skel, joints);
+    REQUIRE(ours.shape == given.shape);
+    // Row t of the features uses frames t and t+1 of the processed clip (spec 4.5); new_joints
+    // lacks the clip's last frame, so its last row cannot be recomputed (it repeats the one before).
+    const int64_t rows = joints.dim(0) - 1;
+    int64_t on = 0, off = 0;
+    for (int64_t t = 0; t < rows; ++t)
+      for (int k = 0; k < 4; ++k) {
+        INFO("row " << t << ", foot joint " << k);
+        REQUIRE(ours.data[static_cast<size_t>(t * 4 + k)] == given.data[static_cast<size_t>(t * 4 + k)]);
+        (given.data[static_cast<size_t>(t * 4 + k)] > 0.5 ? on : off) += 1;
+      }
+    CHECK(on > 0);  // both labels occur, so the comparison means something
+    CHECK(off > 0);
+    // Cleaning with the recomputed contacts never raises the skating they measure.
+    const DoubleArray fixed = fix_feet(skel, joints, ours);
+    CHECK(foot_skating_cm_s(skel, fixed, ours, 20.0) <= foot_skating_cm_s(skel, joints, ours, 20.0));
+    ++n;
+  }
+  CHECK(n >= 3);
+}
+
+TEST_CASE("contacts_from_joints: the optional height test", "[feet]") {
+  const auto& skel = Skeleton::t2m();
+  // The left foot (10) glides slowly 0.3 m above its lowest point from frame 2 on; all else still.
+  DoubleArray j({6, 22, 3});
+  for (int t = 0; t < 6; ++t) {
+    j.data[static_cast<size_t>((t * 22 + 10) * 3)] = 0.01 * t;
+    j.data[static_cast<size_t>((t * 22 + 10) * 3 + 1)] = t >= 2 ? 0.3 : 0.0;
+  }
+  const DoubleArray plain = contacts_from_joints(skel, j);
+  const DoubleArray high = contacts_from_joints(skel, j, 0.002, 0.1);
+  // Frame 1 -> 2 rises 0.3 m: no contact either way.
+  CHECK(plain.data[1 * 4 + 1] == 0.0);
+  CHECK(high.data[1 * 4 + 1] == 0.0);
+  CHECK(plain.data[0 * 4 + 1] == 1.0);
+  CHECK(high.data[0 * 4 + 1] == 1.0);  // at its lowest point
+  for (int t = 2; t < 5; ++t) {
+    CHECK(plain.data[static_cast<size_t>(t * 4 + 1)] == 1.0);  // slow enough for HumanML3D's rule
+    CHECK(high.data[static_cast<size_t>(t * 4 + 1)] == 0.0);   // but 0.3 m up
+    CHECK(high.data[static_cast<size_t>(t * 4)] == 1.0);       // the ankle stays on its floor
+  }
+  CHECK_THROWS_WITH(contacts_from_joints(skel, j, 0.002, -1.0),
+                    "foot contacts: max height must be finite and >= 0 (0 = no height test), got -1");
+  CHECK_THROWS_WITH(contacts_from_joints(skel, j, 0.0), "foot contacts: threshold must be finite and > 0, got 0");
+  CHECK_THROWS_WITH(contacts_from_joints(skel, DoubleArray({6, 21, 3})),
+                    "foot contacts: expected joints [T, 22, 3], got (6, 21, 3)");
+}

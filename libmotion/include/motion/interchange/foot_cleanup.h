@@ -14,8 +14,13 @@ struct FootCleanupOptions {
 };
 
 // Contacts [T, 4] in {0, 1}: (left ankle, left foot, right ankle, right foot), from joint
-// motion as HumanML3D's feature pipeline defines them; the last frame repeats the one before.
-DoubleArray contacts_from_joints(const Skeleton& skel, const DoubleArray& joints, double threshold = 0.002);
+// motion as HumanML3D's feature pipeline defines them (spec 4.5): contact[t, k] = 1 when
+// |P[t+1, k] - P[t, k]|^2 < threshold (m^2; 0.002 = 0.89 m/s at 20 fps), with no height test, so
+// on a HumanML3D clip's joints they equal its features' contact channels. The last frame repeats
+// the one before. max_height > 0 adds a height test that HumanML3D does not have: a foot joint is
+// in contact only while it is less than max_height (m) above its own lowest point in the clip.
+DoubleArray contacts_from_joints(const Skeleton& skel, const DoubleArray& joints, double threshold = 0.002,
+                                 double max_height = 0.0);
 // Contacts from features [N, D]: the last four dims, thresholded at 0.5 (so predicted soft
 // contacts work too).
 DoubleArray contacts_from_features(const FloatArray& features);
