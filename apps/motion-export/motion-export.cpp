@@ -6,6 +6,7 @@
 
 #include "common/app.h"
 #include "common/args.h"
+#include "common/bone_flags.h"
 #include "common/record_io.h"
 #include "motion/core/features.h"
 #include "motion/data/amass.h"
@@ -46,10 +47,10 @@ int main(int argc, char** argv) {
   return app::run("motion-export", [&]() -> int {
     auto cli_ptr = app::make_cli(
         "motion-export",
-        "Exports joints or features as BVH, glTF binary (GLB), AMASS .npz (SMPL-H poses [T, 156], trans, betas, gender, mocap_framerate) or SMPL parameters (pose [T, 72], trans), with joint rotations solved from the positions (swing from bone directions, twist from the limb planes, continuous elsewhere). AMASS and SMPL files are Z up, in AMASS's axes: our Y-up (x, y, z) is written as (-x, z, y), which motion-humanml3d reads back to (x, y, z); the hands are at rest.",
+        "Exports joints or features as BVH, glTF binary (GLB), AMASS .npz (SMPL-H poses [T, 156], trans, betas, gender, mocap_framerate) or SMPL parameters (pose [T, 72], trans), with joint rotations solved from the positions (swing from bone directions, twist from the limb planes, continuous elsewhere). AMASS and SMPL files are Z up, in AMASS's axes: our Y-up (x, y, z) is written as (-x, z, y), which motion-humanml3d reads back to (x, y, z); the hands are at rest. Bones are first set to their median length over the clip, directions kept (--bone-lengths).",
         "motion-synth --family walk --seed 1 | motion-features | motion-export --fix-feet --axis z-up --units cm -o walk.bvh");
     CLI::App& cli = *cli_ptr;
-    std::string input = "-", rest = "tpose", units = "m", axis = "y-up", format, body_model;
+    std::string input = "-", rest = "tpose", units = "m", axis = "y-up", format, body_model, bones = "clip";
     app::CommonOptions common;
     common.output = "";
     double fps = 0;
@@ -71,7 +72,8 @@ int main(int argc, char** argv) {
         ->expected(1, 16);
     cli.add_option("--gender", smpl.gender, "AMASS/SMPL: male, female or neutral")
         ->check(CLI::IsMember({"male", "female", "neutral"}));
-    cli.add_flag("--fix-feet", fix, "Pin the feet during ground contact first (two-bone IK, blended)");
+    cli.add_flag("--fix-feet", fix, "Pin the feet during ground contact first (two-bone IK, blended; after --bone-lengths)");
+    app::add_bone_lengths(cli, bones);
     app::add_split(cli, common);
     app::add_log_level(cli);
     app::parse(cli, argc, argv);
@@ -103,7 +105,7 @@ int main(int argc, char** argv) {
       }
       const Skeleton& skel = Skeleton::by_joint_count(static_cast<int>(joints.ndim() == 3 ? joints.dim(1) : 0));
       check_joints(joints, skel, what);
-      DoubleArray j = to_double(joints);
+      DoubleArray j = project_bone_lengths(skel, to_double(joints), parse_bone_length_mode(bones));
       if (fix) {
         if (contacts.data.empty()) contacts = contacts_from_joints(skel, j);
         const double before = foot_skating_cm_s(skel, j, contacts, r.fps);

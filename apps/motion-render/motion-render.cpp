@@ -7,6 +7,7 @@
 
 #include "common/app.h"
 #include "common/args.h"
+#include "common/bone_flags.h"
 #include "common/record_io.h"
 #include "motion/core/error.h"
 #include "motion/core/record.h"
@@ -20,17 +21,18 @@ int main(int argc, char** argv) {
         "output, a contact sheet with one row per record. Inputs: .npy joints (T, 22, 3) or "
         "features (T, 263), record streams, dataset folders, - (stdin). Each record is one cell "
         "of the grid; shorter records hold their last frame. Frames that meta[\"edits\"] marks "
-        "are drawn in magenta.",
+        "are drawn in magenta. Each bone is drawn at its median length over the clip (--bone-lengths).",
         "motion-render ../shared/data/humanml3d-samples/new_joints/012314.npy -o clip.mp4 "
         "--caption \"a person walks\"\n"
         "  motion-features a.npy -o f.npy && motion-render f.npy -o a.mp4\n"
         "  motion-render a.npy b.npy c.npy --grid 1x3 --size 320x320 --title compare -o abc.mp4\n"
         "  motion-render data/synthetic --limit 6 --frames 8 -o sheet.png\n"
-        "  motion-render data/synthetic --split test -o 'previews/{name}.mp4' --shard 0/2   # one file a record");
+        "  motion-render data/synthetic --split test -o 'previews/{name}.mp4' --shard 0/2   # one file a record\n"
+        "  motion-generate --text \"a person jogs\" | motion-render --bone-lengths off -o raw.mp4   # the stretch as decoded");
     app::CommonOptions co;
     std::vector<std::string> inputs{"-"};
     std::string output, size = "480x480", grid = "auto", camera = "auto", encoder = "auto";
-    std::string caption;
+    std::string caption, bones = "clip";
     motion::RenderOptions opt;
     bool no_trajectory = false;
     int64_t limit = 0;
@@ -57,6 +59,7 @@ int main(int argc, char** argv) {
         ->check(CLI::NonNegativeNumber);
     cli->add_flag("--no-trajectory", no_trajectory, "Do not draw the root path");
     cli->add_option("--encoder", encoder, "auto, opencv or ffmpeg")->capture_default_str();
+    app::add_bone_lengths(*cli, bones);
     app::add_split(*cli, co);
     app::add_log_level(*cli);
     app::parse(*cli, argc, argv);
@@ -93,6 +96,7 @@ int main(int argc, char** argv) {
           throw motion::Error(fmt::format("{}: '{}' was already written for another record; use {{index}} in -o",
                                           src.where(rec), path));
         auto clip = motion::clip_from_record(rec, src.where(rec));
+        clip.joints = app::apply_bone_lengths(bones, clip.joints);
         if (clip.caption.empty()) clip.caption = caption;
         auto o = opt;
         if (fps_opt->count() == 0 && rec.fps > 0 && rec.fps <= 240) o.fps = rec.fps;
@@ -119,6 +123,7 @@ int main(int argc, char** argv) {
         record_fps.push_back(rec->fps);
         clips.push_back(motion::clip_from_record(
             *rec, fmt::format("'{}': record {} ('{}')", src->what(), index, rec->name)));
+        clips.back().joints = app::apply_bone_lengths(bones, clips.back().joints);
         if (clips.back().caption.empty()) clips.back().caption = caption;
         ++index;
       }

@@ -21,4 +21,20 @@ if(TARGET motion-generate AND TARGET motion-render AND TARGET motion-edit AND TA
     ! cmp -s ${_dm}/edit/walk.npy ${_dm}/edit/e.npy
     echo edit-ok"
     PASS_REGEX "edit-ok")
+  # Decoded bones stretch; the projection (motion-joints --bone-lengths clip, on by default in
+  # motion-render and motion-export) leaves no spread, and the render and a BVH with pinned feet change.
+  bipo_app_test(default_model/bone_lengths COMMAND sh -ec "
+    test -f ${PROJECT_SOURCE_DIR}/models/bipo.safetensors || exit 77
+    rm -rf ${_dm}/bones && mkdir -p ${_dm}/bones && cd ${_dm}/bones
+    motion-generate --text 'a person jogs forward' --seed 1 -o jog.bipo
+    motion-info jog.bipo --bones
+    motion-joints jog.bipo --bone-lengths clip | motion-info --bones
+    motion-render jog.bipo --frames 4 --size 160x160 -o a.png
+    motion-render jog.bipo --frames 4 --size 160x160 --bone-lengths off -o b.png
+    cmp -s a.png b.png && exit 1 || true
+    motion-export jog.bipo --fix-feet -o a.bvh
+    motion-export jog.bipo --fix-feet --bone-lengths off -o b.bvh
+    cmp -s a.bvh b.bvh && exit 1 || true
+    echo bones-ok"
+    PASS_REGEX "features .* bone std/mean 0\\.[0-9]+ \\(worst 0\\.(0[1-9]|[1-9])[0-9]*, [a-z_]+\\).*joints .* bone std/mean 0\\.0000 \\(worst 0\\.0000, .*bones-ok")
 endif()

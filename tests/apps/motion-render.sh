@@ -127,6 +127,27 @@ case $case_name in
     dims=$(ffprobe -v error -show_entries stream=width,height -of csv=p=0 sheet.png)
     [ "$dims" = "640,360" ] || fail "png: $dims"
     ;;
+  bone-lengths)
+    # The left wrist (a leaf) of a synthetic walk stretched 1.6x in the first third of the frames:
+    # by default every bone gets its median length (the unstretched one), so the render changes.
+    need_ffprobe
+    py=
+    for p in python3 /usr/bin/python3; do
+      if "$p" -c 'import numpy' 2>/dev/null; then py=$p; break; fi
+    done
+    [ -n "$py" ] || { echo "SKIPPED: no python3 with numpy" >&2; exit 77; }
+    motion-synth --family walk --seconds 2 --seed 1 -o walk.npy || fail "motion-synth failed"
+    "$py" -c "import numpy as np
+j = np.load('walk.npy'); s = j.copy(); n = len(j) // 3
+s[:n, 20] = j[:n, 18] + 1.6 * (j[:n, 20] - j[:n, 18])
+np.save('stretched.npy', s)" || fail "$py failed"
+    motion-render stretched.npy --frames 3 --size 160x120 -o s_clip.png || fail "render failed"
+    motion-render stretched.npy --frames 3 --size 160x120 --bone-lengths off -o s_off.png || fail "render failed"
+    if cmp -s s_clip.png s_off.png; then fail "--bone-lengths clip drew the stretch"; fi
+    expect_error "--bone-lengths: median not in {clip,skeleton,off}" \
+      motion-render walk.npy --bone-lengths median -o x.png
+    motion-render --help | grep -q -- "--bone-lengths MODE" || fail "--help lacks --bone-lengths"
+    ;;
   *) fail "unknown case $case_name" ;;
 esac
 echo "ok: $case_name"
