@@ -4,6 +4,8 @@
 
 #include "common/app.h"
 #include "common/args.h"
+#include "motion/core/bone_lengths.h"
+#include "motion/core/features.h"
 #include "motion/io/file.h"
 #include "common/record_io.h"
 
@@ -42,6 +44,29 @@ nlohmann::json summarize(const motion::Record& r, int64_t index) {
   return j;
 }
 
+// The spread of the bone lengths over the frames (joints, or features recovered to joints).
+void add_bone_spread(const motion::Record& r, nlohmann::json& j) {
+  motion::FloatArray joints;
+  if (r.kind == motion::RecordKind::kFeatures && !r.meta.value("normalized", false)) {
+    const auto f = r.floats();
+    const auto& skel = app::skeleton_of_features(f);
+    motion::check_features(f, skel, "features");
+    joints = motion::recover_joints(f, skel);
+  } else if (r.kind == motion::RecordKind::kJoints) {
+    joints = r.floats();
+  } else {
+    return;
+  }
+  const auto& skel = motion::Skeleton::by_joint_count(static_cast<int>(joints.ndim() == 3 ? joints.dim(1) : 0));
+  motion::DoubleArray d(joints.shape);
+  for (size_t i = 0; i < d.data.size(); ++i) d.data[i] = joints.data[i];
+  const motion::BoneLengthSpread s = motion::bone_length_spread(skel, d);
+  j["bone_cv_mean"] = s.mean_cv;
+  j["bone_cv_worst"] = s.worst_cv;
+  j["bone_worst"] = skel.joint_names[static_cast<size_t>(s.worst_bone)];
+  j["bone_cv"] = s.cv;
+}
+
 std::string text_line(const nlohmann::json& j) {
   std::string s = fmt::format("{:>4}  {:<10} {:<8} {:<7} {}", j["index"].get<int64_t>(),
                               j["name"].get<std::string>().empty() ? "-" : j["name"].get<std::string>(),
@@ -51,6 +76,9 @@ std::string text_line(const nlohmann::json& j) {
   if (j.contains("min")) s += fmt::format("  range [{:.4g}, {:.4g}]", j["min"].get<double>(), j["max"].get<double>());
   if (j["n_nonfinite"].get<int64_t>() > 0) s += fmt::format("  NONFINITE {}", j["n_nonfinite"].get<int64_t>());
   if (j["meta"].value("normalized", false)) s += "  normalized";
+  if (j.contains("bone_cv_mean"))
+    s += fmt::format("  bone std/mean {:.4f} (worst {:.4f}, {})", j["bone_cv_mean"].get<double>(),
+                     j["bone_cv_worst"].get<double>(), j["bone_worst"].get<std::string>());
   if (j["meta"].contains("edits")) s += fmt::format("  edits {}", j["meta"]["edits"].size());
   const auto& caps = j["captions"];
   if (!caps.empty()) s += fmt::format("  \"{}\"{}", caps[0].get<std::string>(),
@@ -69,19 +97,23 @@ int main(int argc, char** argv) {
         "motion-features new_joints/012314.npy | motion-info --json");
     app::CommonOptions o;
     std::string in;
-    bool json = false;
+    bool json = false, bones = false;
     app::add_input(*cli, in);
     app::add_output(*cli, o)->description("Output text file; - for stdout");
     app::add_split(*cli, o);
     app::add_log_level(*cli);
     cli->add_flag("--json", json, "JSON lines: one object per record");
+    cli->add_flag("--bones", bones,
+                  "Also the spread of each bone's length over the frames, std / mean (features are "
+                  "recovered to joints first): its mean over the bones and the worst bone");
     app::parse(*cli, argc, argv);
 
     auto src = app::open_input(in, o.split);
     motion::AtomicFile out(o.output, false);
     int64_t index = 0, n_frames = 0;
     app::for_each_record(*src, [&](motion::Record& r) {
-      const auto j = summarize(r, index++);
+      auto j = summarize(r, index++);
+      if (bones) add_bone_spread(r, j);
       if (j.contains("n_frames")) n_frames += j["n_frames"].get<int64_t>();
       out.stream() << (json ? j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) : text_line(j)) << '\n';
     });

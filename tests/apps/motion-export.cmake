@@ -59,3 +59,18 @@ bipo_app_test(export/amass_humanml3d_roundtrip COMMAND sh -ec "
   motion-humanml3d --amass ${IX_TMP}/rt/amass --smplh ${IX_TMP}/rt/smplh --index ${IX_TMP}/rt/index.csv -o ${IX_TMP}/rt/h3d -q
   ${IX_PY} ${IX_AMASS_PY} compare ${IX_TMP}/rt/walk.npy ${IX_TMP}/rt/h3d/joints/000000.npy"
   PASS_REGEX "bone directions: [0-9.e+-]+ deg \\(one-child joints\\), [0-9.]+ deg \\(pelvis/spine3 children\\): ok")
+# Foot contacts recomputed from the joints: on a HumanML3D clip they are its own contact channels
+# (every row but the last, whose next frame the clip no longer has), so at most 4 flags change.
+bipo_app_test(fix_feet/recompute_contacts COMMAND sh -c
+  "test -d ${IX_SAMPLE} || exit 77\nmotion-fix-feet ${IX_SAMPLE}/new_joint_vecs/012314.npy --recompute-contacts --log-level info -o ${IX_TMP}/recomputed.bipo && motion-info --json ${IX_TMP}/recomputed.bipo"
+  PASS_REGEX "contacts recomputed from the joints; foot skating [0-9.]+ cm/s with the features' own contacts, [0-4] of [0-9]+ foot-frames relabelled\n.*foot skating [0-9.]+ -> [0-9.]+ cm/s.*\"foot_skating\":\\{\"after_cm_s\":[0-9.e+-]+,\"before_cm_s\":[0-9.e+-]+,\"contacts\":\"joints\",\"features_contacts_cm_s\":[0-9.e+-]+,\"relabelled\":[0-4]\\}")
+bipo_app_test(fix_feet/bad_contact_height COMMAND sh -c "motion-fix-feet - --contact-height -1 || echo failed-ok"
+  PASS_REGEX "motion-fix-feet: error: --contact-height: .*-1.*\nfailed-ok")
+bipo_app_test(export/bad_bone_lengths COMMAND sh -c "motion-export - --bone-lengths median -o ${IX_TMP}/x.bvh || echo failed-ok"
+  PASS_REGEX "motion-export: error: --bone-lengths: median not in \\{clip,skeleton,off\\} \\(see --help\\)\nfailed-ok")
+bipo_app_test(export/help_bone_lengths COMMAND motion-export --help
+  PASS_REGEX "--bone-lengths MODE.*clip = every bone set to its median length over the clip")
+# HumanML3D's own joints already have constant bone lengths: the projection keeps them (spread 0).
+bipo_app_test(joints/bone_lengths COMMAND sh -c
+  "test -d ${IX_SAMPLE} || exit 77\nmotion-joints ${IX_SAMPLE}/new_joint_vecs/012314.npy --bone-lengths clip | motion-info --bones\nmotion-joints ${IX_SAMPLE}/new_joint_vecs/012314.npy --bone-lengths bogus || echo failed-ok"
+  PASS_REGEX "joints +float32 \\([0-9]+, 22, 3\\).*bone std/mean 0.0000 \\(worst 0.0000, .*--bone-lengths: bogus not in \\{clip,skeleton,off\\}.*failed-ok")
