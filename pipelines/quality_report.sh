@@ -6,7 +6,7 @@
 #
 # Prompts: the first caption of PER_FAMILY (default 4) motion-synth clips of each of the 26
 # families (clip seeds 1001, 1002, ...), one generation each with the shipped default model
-# (motion-generate --seed SEED, default 1). Environment: BIPO_BUILD (default: build) is the CMake
+# (motion-generate --seed SEED, default 1); FAMILIES="walk jog" picks fewer. Environment: BIPO_BUILD (default: build) is the CMake
 # build folder whose bin/ holds the tools. Prints the markdown tables on stdout; the per-record
 # files stay in OUT_DIR.
 set -eu
@@ -18,9 +18,9 @@ per=${PER_FAMILY:-4}
 seed=${SEED:-1}
 export OPENBLAS_NUM_THREADS=${OPENBLAS_NUM_THREADS:-1}
 
-families="walk jog walk_backward side_step_left side_step_right turn_left turn_right circle_clockwise
+families=${FAMILIES:-"walk jog walk_backward side_step_left side_step_right turn_left turn_right circle_clockwise
 circle_counterclockwise step_over jump squat jumping_jacks bow clap stretch wave_left wave_right
-raise_left_arm raise_right_arm raise_both_arms kick_left kick_right stand_left_leg stand_right_leg combo"
+raise_left_arm raise_right_arm raise_both_arms kick_left kick_right stand_left_leg stand_right_leg combo"}
 
 mkdir -p "$out"
 : >"$out/prompts.txt"

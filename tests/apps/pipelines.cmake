@@ -54,3 +54,17 @@ bipo_app_test(pipelines/train_default_tiny COMMAND ${CASE} ok [=[
   done
   BIPO_MODELS_DIR=$TMP/m motion-generate --text "a person walks" --seed 1 | motion-info - | grep -F '"a person walks"'
 ]=])
+
+# pipelines/quality_report.sh on two prompts (one walk, one jog) with the shipped model: the tables
+# of docs/default-model.md "Motion quality after decoding", one row per family and the total.
+bipo_app_test(pipelines/quality_report_two_clips COMMAND ${CASE} ok [=[
+  need motion-synth motion-generate motion-fix-feet motion-joints motion-info
+  test -f $BIPO_SOURCE_DIR/models/bipo.safetensors || exit 77
+  bin=$(dirname "$(command -v motion-generate)")
+  BIPO_BUILD=$(dirname "$bin") FAMILIES="walk jog" PER_FAMILY=1 $BIPO_SOURCE_DIR/pipelines/quality_report.sh $TMP/q >$TMP/q.md
+  cat $TMP/q.md
+  grep -F "(2 motions)" $TMP/q.md
+  grep -E "^[|] projected [(].--bone-lengths clip.[)] [|] 0[.]0000 [|]" $TMP/q.md
+  grep -E "^[|] jog [|] 1 [|]" $TMP/q.md
+  grep -E "^[|] [*][*]all[*][*] [|] 2 [|]" $TMP/q.md
+]=])
