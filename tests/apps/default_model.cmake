@@ -18,7 +18,7 @@ if(TARGET motion-generate AND TARGET motion-render AND TARGET motion-edit AND TA
     motion-synth --family walk --seconds 6 --seed 2 | motion-features -o ${_dm}/edit/walk.npy
     motion-edit ${_dm}/edit/walk.npy --inpaint --text 'a person jumps' --seed 1 -o ${_dm}/edit/e.npy
     cmp -n 20000 ${_dm}/edit/walk.npy ${_dm}/edit/e.npy
-    ! cmp -s ${_dm}/edit/walk.npy ${_dm}/edit/e.npy
+    cmp -s ${_dm}/edit/walk.npy ${_dm}/edit/e.npy && exit 1 || true
     echo edit-ok"
     PASS_REGEX "edit-ok")
   # Decoded bones stretch; the projection (motion-joints --bone-lengths clip, on by default in

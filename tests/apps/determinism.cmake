@@ -12,7 +12,7 @@ bipo_app_test(determinism/threads COMMAND ${CASE} ok [=[
   cmp $TMP/torch1.bipo $TMP/torch2.bipo
   cmp $TMP/blas1.bipo $TMP/torch1.bipo
   motion-generate --text "a person walks forward" --text "a person jumps" --seed 6 -o $TMP/other.bipo
-  ! cmp -s $TMP/blas1.bipo $TMP/other.bipo
+  cmp -s $TMP/blas1.bipo $TMP/other.bipo && exit 1 || true
   motion-synth --family walk --seconds 6 --seed 2 | motion-features -o $TMP/walk.bipo
   for t in 1 2
   do
