@@ -1,6 +1,7 @@
 // motion-train-bipo: trains the BiPO transformer with the official recipe; every choice of the
 // recipe is a flag (BA / PO ablations included). An adapter over bipo::run_transformer_training
 // (bipo_train/transformer_run.h), which documents the run folder.
+#include "bipo/generate.h"
 #include "bipo_train/transformer_run.h"
 #include "common/app.h"
 #include "common/args.h"
@@ -53,6 +54,10 @@ int main(int argc, char** argv) {
     cli->add_option("--iters", r.iters, "Training iterations")->check(app::positive());
     cli->add_option("--batch", r.batch, "Global batch size: with N ranks each trains on its 1/N of every batch, "
                     "so that the run is the same training as one process")->check(app::positive());
+    cli->add_option("--micro-batch", t.micro_batch,
+                    "Run each (rank's) batch as chunks of at most N rows with gradient accumulation, one update "
+                    "per batch: the same training up to float summation order and dropout draws, in less memory "
+                    "(0 = the whole batch at once)")->check(CLI::NonNegativeNumber);
     cli->add_option("--save-every", r.save_every, "Checkpoint every N iterations")->check(app::positive());
     cli->add_option("--lr", t.lr, "Learning rate");
     cli->add_option("--milestones", t.milestones, "MultiStepLR milestones")->delimiter(',');
@@ -68,6 +73,9 @@ int main(int argc, char** argv) {
     app::add_dist_options(*cli, d);
     app::parse(*cli, argc, argv);
     app::apply_threads(o);
+    // Every step allocates and frees the same activations: keep them in the heap instead of
+    // faulting fresh pages in each time (as the generation tools do).
+    bipo::keep_freed_memory();
     r.output = o.output;
     r.split = o.split;
     r.seed = o.seed;

@@ -27,6 +27,7 @@ void TransformerTrainOptions::validate() const {
     throw Error(fmt::format("training: betas must be in [0, 1), got ({}, {})", beta1, beta2));
   if (!(weight_decay >= 0.0)) throw Error(fmt::format("training: weight_decay must be >= 0, got {}", weight_decay));
   if (!(gamma > 0.0)) throw Error(fmt::format("training: gamma must be > 0, got {}", gamma));
+  if (micro_batch < 0) throw Error(fmt::format("training: micro_batch must be >= 0, got {}", micro_batch));
   for (size_t i = 1; i < milestones.size(); ++i)
     if (milestones[i] <= milestones[i - 1])
       throw Error(fmt::format("training: milestones must increase, got {} after {}", milestones[i], milestones[i - 1]));
@@ -122,29 +123,44 @@ TransformerStepStats TransformerTrainer::step(const TransformerBatch& batch) {
     throw Error(fmt::format("training: targets must be [B, 6, {}], got {}", cfg.block_size, shape_of(batch.targets)));
   model_->train();
   for (auto& g : optimizer_->param_groups()) static_cast<torch::optim::AdamWOptions&>(g.options()).lr(current_lr());
-  ForwardOptions fo;
-  fo.occlusion_prob = opts_.occlusion ? opts_.occlusion_prob : 0.0;
-  fo.generator = draws(opts_.seed, iteration_, -1, 3);  // one occlusion choice per global batch
-  const auto input = corrupt(batch.targets, batch.first_sample);  // [B, 6, 50], the same for both passes
-  const auto ar = model_->forward_ar(input, batch.clip, fo);
-  std::vector<torch::Tensor> bi;
-  if (opts_.bidirectional) {
-    auto [masked, visible] = bi_mask(input, batch.first_sample);
-    bi = model_->forward_bi(masked, batch.clip, visible, fo);
-  }
-  torch::Tensor loss_ar = torch::zeros({}), loss_bi = torch::zeros({});
-  for (int p = 0; p < kNumParts; ++p) {
-    const auto tgt = batch.targets.select(1, p);
-    loss_ar = loss_ar + part_token_loss(ar[p], tgt);
-    if (opts_.bidirectional) loss_bi = loss_bi + part_token_loss(bi[p].narrow(1, 1, tgt.size(1)), tgt);
-  }
-  auto loss = opts_.bidirectional ? (1.0 - opts_.lambda) * loss_ar + opts_.lambda * loss_bi : loss_ar;
+  const int64_t B = batch.targets.size(0);
+  const int64_t chunk = opts_.micro_batch > 0 ? std::min(opts_.micro_batch, B) : B;
   optimizer_->zero_grad();
-  loss.backward();
+  double sum = 0, sum_ar = 0, sum_bi = 0;
+  for (int64_t r0 = 0; r0 < B; r0 += chunk) {
+    const int64_t n = std::min(chunk, B - r0);
+    const bool whole = n == B;
+    const auto targets = whole ? batch.targets : batch.targets.narrow(0, r0, n);
+    const auto clip = whole ? batch.clip : batch.clip.narrow(0, r0, n);
+    ForwardOptions fo;
+    fo.occlusion_prob = opts_.occlusion ? opts_.occlusion_prob : 0.0;
+    // One occlusion choice per global batch: every chunk's AR pass starts the stream afresh and
+    // its bidirectional pass continues it, as a single pass over the whole batch does.
+    fo.generator = draws(opts_.seed, iteration_, -1, 3);
+    const auto input = corrupt(targets, batch.first_sample + r0);  // [n, 6, 50], the same for both passes
+    const auto ar = model_->forward_ar(input, clip, fo);
+    std::vector<torch::Tensor> bi;
+    if (opts_.bidirectional) {
+      auto [masked, visible] = bi_mask(input, batch.first_sample + r0);
+      bi = model_->forward_bi(masked, clip, visible, fo);
+    }
+    torch::Tensor loss_ar = torch::zeros({}), loss_bi = torch::zeros({});
+    for (int p = 0; p < kNumParts; ++p) {
+      const auto tgt = targets.select(1, p);
+      loss_ar = loss_ar + part_token_loss(ar[p], tgt);
+      if (opts_.bidirectional) loss_bi = loss_bi + part_token_loss(bi[p].narrow(1, 1, tgt.size(1)), tgt);
+    }
+    auto loss = opts_.bidirectional ? (1.0 - opts_.lambda) * loss_ar + opts_.lambda * loss_bi : loss_ar;
+    // The batch loss is a mean over rows: each chunk's mean counts with its share of the rows.
+    const double w = static_cast<double>(n) / static_cast<double>(B);
+    if (whole) loss.backward();
+    else (loss * w).backward();
+    sum += loss.item<double>() * w;
+    sum_ar += loss_ar.item<double>() * w;
+    sum_bi += loss_bi.item<double>() * w;
+  }
   TransformerStepStats s;
-  s.loss = loss.item<double>();
-  s.loss_ar = loss_ar.item<double>();
-  s.loss_bi = loss_bi.item<double>();
+  s.loss = sum, s.loss_ar = sum_ar, s.loss_bi = sum_bi;
   if (dist_) {
     // The global batch mean: each rank's mean weighted by its share of the rows, summed.
     std::vector<double> stats = {s.loss, s.loss_ar, s.loss_bi};

@@ -92,3 +92,46 @@ TEST_CASE("a tiny transformer trained on fixed token sequences reproduces them",
     CHECK(torch::equal(cut_tokens(r.tokens[b], lens[b]), targets[b].narrow(1, 0, lens[b])));
   }
 }
+
+TEST_CASE("micro-batches with gradient accumulation give the whole batch's step", "[train_trans]") {
+  TransformerConfig c;
+  c.embed_dim = 16;
+  c.n_head = 2;
+  c.num_layers = 2;
+  c.block_size = 11;
+  c.clip_dim = 8;
+  c.dropout = 0.0;  // dropout draws follow the chunks; everything else is per row or per step
+  auto g = at::detail::createCPUGenerator(7);
+  auto targets = torch::full({7, 6, 11}, kPadId, torch::kLong);
+  for (int b = 0; b < 7; ++b) {
+    const int64_t len = 3 + b;
+    targets[b].narrow(1, 0, len).copy_(torch::randint(0, 512, {6, len}, g, torch::kLong));
+    targets[b].select(1, len).fill_(kEndId);
+  }
+  const auto clip = torch::randn({7, 8}, g);
+  auto train = [&](int64_t micro) {
+    torch::manual_seed(3);
+    BipoTransformer model(c);
+    TransformerTrainOptions o;
+    o.micro_batch = micro;
+    o.lr = 1e-3;
+    TransformerTrainer tr(model, o);
+    std::vector<double> losses;
+    for (int it = 0; it < 3; ++it) losses.push_back(tr.step({targets, clip, 5}).loss);
+    return std::make_pair(model, losses);
+  };
+  auto [whole, l0] = train(0);
+  for (int64_t micro : {1, 3, 7, 100}) {
+    INFO("micro-batch " << micro);
+    auto [chunked, l1] = train(micro);
+    for (int it = 0; it < 3; ++it) CHECK(l1[it] == Approx(l0[it]).epsilon(1e-5));
+    const auto a = whole->parameters(), b = chunked->parameters();
+    REQUIRE(a.size() == b.size());
+    double worst = 0;
+    for (size_t i = 0; i < a.size(); ++i) worst = std::max(worst, (a[i] - b[i]).abs().max().item<double>());
+    CHECK(worst < 1e-5);
+  }
+  TransformerTrainOptions bad;
+  bad.micro_batch = -1;
+  CHECK_THROWS_WITH(bad.validate(), Catch::Contains("micro_batch must be >= 0"));
+}

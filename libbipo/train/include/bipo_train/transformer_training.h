@@ -30,6 +30,11 @@ struct TransformerTrainOptions {
   std::vector<int64_t> milestones = {150000};  // MultiStepLR
   double gamma = 0.05;
   uint64_t seed = 123;
+  // Gradient accumulation: a step runs its batch in chunks of at most this many rows, each
+  // chunk's loss weighted by its share of the rows, then one optimizer step. The draws are per
+  // global row and the occlusion choice per step, so the update is the whole batch's up to float
+  // summation order (dropout aside). 0 = the whole batch at once.
+  int64_t micro_batch = 0;
 
   // Throws bipo::Error naming the field and its value.
   void validate() const;
