@@ -1,8 +1,16 @@
-# Each bench/<name>.cpp becomes bench_<name>. Files named *_torch.cpp link libbipo.
+# Each bench/<name>.cpp becomes bench_<name>. Files named *_torch.cpp link libbipo; train_step.cpp
+# links the training library too.
 file(GLOB BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 foreach(src ${BENCH_SOURCES})
   get_filename_component(name ${src} NAME_WE)
-  if(name MATCHES "_torch$")
+  if(name STREQUAL "train_step")
+    if(NOT TARGET bipo_train)
+      continue()
+    endif()
+    add_executable(bench_${name} ${src})
+    target_link_libraries(bench_${name} PRIVATE bipo bipo_train)
+    target_precompile_headers(bench_${name} REUSE_FROM bipo_pch)
+  elseif(name MATCHES "_torch$")
     if(NOT BIPO_WITH_TORCH)
       continue()
     endif()
