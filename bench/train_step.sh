@@ -37,14 +37,18 @@ config=${CONFIG:-paper}
 }
 log=$(mktemp -d /tmp/bipo_train_step.XXXXXX)
 rss_mb() { sed -n 's/.*Maximum resident set size (kbytes): //p' "$1" | awk '{ printf "%.0f", $1 / 1024 }'; }
+cpu_s() {  # user + system seconds of the whole process (warm-up included)
+  awk -F': ' '/User time \(seconds\)/ { u = $2 } /System time \(seconds\)/ { s = $2 } END { printf "%.1f", u + s }' "$1"
+}
+share() { sed -n 's/.*Percent of CPU this job got: //p' "$1"; }
 
 echo "train_step.sh: ours, $config, batch $batch, micro-batch $micro, $steps steps after $warmup warm-up of $wbatch" >&2
 /usr/bin/time -v "$bin/bench_train_step" --config "$config" --batch "$batch" --micro-batch "$micro" \
   --steps "$steps" --warmup "$warmup" --warmup-batch "$wbatch" > "$log/ours.txt" 2> "$log/ours.time"
 ours=$(sed -n 's/.*median \([0-9.]*\) s\/step.*/\1/p' "$log/ours.txt")
-ours_rss=$(rss_mb "$log/ours.time")
+ours_rss=$(rss_mb "$log/ours.time") ours_cpu=$(cpu_s "$log/ours.time") ours_share=$(share "$log/ours.time")
 
-off="" off_rss="" off_line=""
+off="" off_rss="" off_line="" off_cpu="" off_share=""
 if [ "$config" = paper ] && [ -n "$official" ] && [ -f "$timer" ] && "$py" -c "import torch" 2>/dev/null; then
   echo "train_step.sh: official step, batch $batch, micro-batch $micro" >&2
   # The official side with glibc malloc keeping freed memory, as our tools do (keep_freed_memory()).
@@ -52,7 +56,7 @@ if [ "$config" = paper ] && [ -n "$official" ] && [ -f "$timer" ] && "$py" -c "i
     "$py" "$timer" "$official" "$batch" "$micro" "$steps" "$warmup" "$wbatch" > "$log/official.txt" 2> "$log/official.time"
   off_line=$(grep 'median' "$log/official.txt" | tail -n 1)
   off=$(sed -n 's/.*median \([0-9.]*\) s\/step.*/\1/p' <<< "$off_line")
-  off_rss=$(rss_mb "$log/official.time")
+  off_rss=$(rss_mb "$log/official.time") off_cpu=$(cpu_s "$log/official.time") off_share=$(share "$log/official.time")
 else
   echo "train_step.sh: no official side (give OFFICIAL_SRC_DIR and OFFICIAL_TIMER, and python3-torch)" >&2
 fi
@@ -67,6 +71,12 @@ echo "| work | official | ours | official / ours |"
 echo "|---|---|---|---|"
 ratio=$(if [ -n "$off" ] && [ -n "$ours" ]; then awk -v o="$off" -v m="$ours" 'BEGIN { printf "%.2fx", o / m }'; else echo "-"; fi)
 echo "| training step, $config, batch $batch (micro-batches of $micro) | ${off:+$off s} | $ours s | $ratio |"
+cratio=$(if [ -n "$off_cpu" ]; then awk -v o="$off_cpu" -v m="$ours_cpu" 'BEGIN { printf "%.2fx", o / m }'; else echo "-"; fi)
+echo "| CPU time of the process (user + sys, start-up and warm-up included) | ${off_cpu:+$off_cpu s} | $ours_cpu s | $cratio |"
+echo "| share of a core the process got (wall vs CPU time) | $off_share | $ours_share | |"
 echo "| peak RSS of the process | ${off_rss:+$off_rss MB} | $ours_rss MB | |"
+echo
+echo "On a shared machine the CPU time is the steadier figure: the wall time also counts the time"
+echo "the process waited for a core."
 echo
 echo "Raw outputs: $log"
