@@ -84,7 +84,7 @@ curve_diff() {
 }
 
 echo
-echo "machine: $(nproc) cores, $(sed -n 's/^model name[[:space:]]*: //p' /proc/cpuinfo | head -n 1); $(date -u +%Y-%m-%d)"
+echo "machine: $(nproc --all) cores, $(sed -n 's/^model name[[:space:]]*: //p' /proc/cpuinfo | head -n 1); $(date -u +%Y-%m-%d)"
 echo "OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 --threads 1; $iters iterations x $rounds rounds, interleaved"
 echo "old: $old"
 echo "new: $new"
