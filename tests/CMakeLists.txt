@@ -38,6 +38,15 @@ endif()
 # App tests: each tests/apps/*.cmake adds CTest cases that run the tools (bipo_app_test()).
 function(bipo_app_test name)
   cmake_parse_arguments(ARG "WILL_FAIL" "PASS_REGEX;FAIL_REGEX" "COMMAND" ${ARGN})
+  # A case that runs a tool this build does not make (the LibTorch tools under
+  # -DBIPO_WITH_TORCH=OFF) is skipped (exit 77), not failed. Scripts say `need TOOL...` instead.
+  list(GET ARG_COMMAND 0 _tool)
+  if(EXISTS ${PROJECT_SOURCE_DIR}/apps/${_tool}/CMakeLists.txt AND NOT TARGET ${_tool})
+    set(ARG_COMMAND sh -c "echo 'SKIPPED: ${_tool} is not built' && exit 77")
+    set(ARG_WILL_FAIL OFF)
+    set(ARG_PASS_REGEX)
+    set(ARG_FAIL_REGEX)
+  endif()
   add_test(NAME app/${name} COMMAND ${ARG_COMMAND} WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
   set_tests_properties(app/${name} PROPERTIES SKIP_RETURN_CODE ${BIPO_SKIP_CODE}
     ENVIRONMENT "PATH=${PROJECT_BINARY_DIR}/bin:$ENV{PATH};BIPO_SOURCE_DIR=${PROJECT_SOURCE_DIR};BIPO_TEST_DATA_DEFAULT=${BIPO_TEST_DATA_DEFAULT}")

@@ -30,6 +30,7 @@ fi
 # An empty stdin (not /dev/null, which a broken container may have turned into a plain file).
 printf '' | sh -ec "$script" >"$TMP/.stdout" 2>"$TMP/.stderr"
 rc=$?
+if [ $rc -eq 77 ] && grep -q '^SKIPPED:' "$TMP/.stdout"; then cat "$TMP/.stdout"; exit 77; fi
 cat "$TMP/.stderr"
 if [ $rc -eq 0 ]; then echo "FAIL: expected a non-zero exit"; exit 1; fi
 n=$(wc -l <"$TMP/.stderr")

@@ -2,18 +2,24 @@ include(${CMAKE_CURRENT_LIST_DIR}/tiny_bipo.cmake)
 set(CASE sh ${CMAKE_CURRENT_SOURCE_DIR}/apps/app_case.sh)
 bipo_app_test(edit/help COMMAND motion-edit --help PASS_REGEX "Example:\n  motion-tokenize clip.npy \\| motion-edit ")
 bipo_app_test(edit/no_task COMMAND ${CASE} fail "Exactly 1 option from [--inpaint,--outpaint,--prefix,--suffix,--frames] is required"
-  [=[motion-edit --model $DATA/parity/trans.safetensors nope.bipo -o $TMP/out.bipo]=])
+  [=[need motion-edit
+     motion-edit --model $DATA/parity/trans.safetensors nope.bipo -o $TMP/out.bipo]=])
 bipo_app_test(edit/missing_input COMMAND ${CASE} fail "nope.bipo"
-  [=[motion-edit --model $DATA/parity/trans.safetensors --as tokens --inpaint nope.bipo -o $TMP/out.bipo]=])
+  [=[need motion-edit
+     motion-edit --model $DATA/parity/trans.safetensors --as tokens --inpaint nope.bipo -o $TMP/out.bipo]=])
 bipo_app_test(edit/no_default_model COMMAND ${CASE} fail "no default model '"
-  [=[BIPO_MODELS_DIR=$TMP/none motion-edit --inpaint --text 'a man walks' nope.bipo -o $TMP/out.bipo]=])
+  [=[need motion-edit
+     BIPO_MODELS_DIR=$TMP/none motion-edit --inpaint --text 'a man walks' nope.bipo -o $TMP/out.bipo]=])
 bipo_app_test(edit/unknown_part COMMAND ${CASE} fail "unknown body part 'Tail'"
-  [=[motion-generate --model $DATA/parity/trans.safetensors --condition $DATA/parity/clip2.npy --greedy --as tokens -o $TMP/g.bipo
+  [=[need motion-edit motion-generate
+     motion-generate --model $DATA/parity/trans.safetensors --condition $DATA/parity/clip2.npy --greedy --as tokens -o $TMP/g.bipo
      motion-edit $TMP/g.bipo --model $DATA/parity/trans.safetensors --condition $DATA/parity/clip2.npy --inpaint --parts L_Arm,Tail -o $TMP/out.bipo]=])
 bipo_app_test(edit/window_outside COMMAND ${CASE} fail "frame window 100:300 is empty or outside the motion's 200 frames"
-  [=[motion-generate --model $DATA/parity/trans.safetensors --condition $DATA/parity/clip2.npy --greedy --as tokens -o $TMP/g.bipo
+  [=[need motion-edit motion-generate
+     motion-generate --model $DATA/parity/trans.safetensors --condition $DATA/parity/clip2.npy --greedy --as tokens -o $TMP/g.bipo
      motion-edit $TMP/g.bipo --model $DATA/parity/trans.safetensors --condition $DATA/parity/clip2.npy --frames 100:300 --as tokens -o $TMP/out.bipo]=])
 bipo_app_test(edit/happy COMMAND ${CASE} ok [=[
+  need motion-edit motion-generate
   motion-generate --model $DATA/parity/trans.safetensors --condition $DATA/parity/clip2.npy --greedy --as tokens -o $TMP/g.bipo
   motion-edit $TMP/g.bipo --model $DATA/parity/trans.safetensors --condition $DATA/parity/clip2.npy --inpaint --seed 1 --as tokens -o $TMP/i.bipo
   motion-info $TMP/i.bipo | grep -E 'cond0001 +tokens +int32 +\(6, 29\) .*edits 1'
