@@ -46,7 +46,7 @@ bipo_app_test(faults/broken_pipe COMMAND ${CASE} ok [=[
     check motion-norm motion-norm $TMP/f.bipo --mean $TMP/d/Mean.npy --std $TMP/d/Std.npy
     check motion-parts motion-parts split $TMP/f.bipo
     check motion-info motion-info --json $TMP/f.bipo
-    if command -v motion-tokenize >/dev/null
+    if command -v motion-tokenize >/dev/null && command -v motion-detokenize >/dev/null
     then
       check motion-tokenize motion-tokenize $TMP/f.bipo --threads 1
       motion-tokenize $TMP/f.bipo --threads 1 -o $TMP/t.bipo
@@ -135,4 +135,23 @@ bipo_app_test(faults/kill_generate COMMAND ${CASE} ok [=[
   cmp $TMP/g.bipo $TMP/old.bipo
   timeout 120 motion-generate --text "a person jumps" --seed 3 -o $TMP/g.bipo
   ! cmp -s $TMP/g.bipo $TMP/old.bipo
+]=])
+
+# A full disk: a 64 KiB tmpfs, mounted in a mount namespace of the test's own
+# (tests/apps/full_disk.sh; skipped where none can be mounted). Each writer gives one line naming
+# the file, a non-zero exit, and leaves nothing on the full disk (no partial or temporary file).
+bipo_app_test(faults/full_disk COMMAND ${CASE} ok [=[
+  need motion-synth motion-features motion-mirror motion-export motion-render
+  full() {
+    sh $BIPO_SOURCE_DIR/tests/apps/full_disk.sh 64k $TMP/full "$@"
+  }
+  motion-synth --small -q --no-pack -o $TMP/d
+  motion-synth --family walk --seconds 10 --seed 1 -o $TMP/w.npy
+  full "'$TMP/full/out.bipo': writing record" motion-mirror $TMP/d -o $TMP/full/out.bipo
+  full "'$TMP/full/out.npy': write failed (disk full?)" motion-features $TMP/w.npy -o $TMP/full/out.npy
+  full "'$TMP/full/out.bvh': write failed (disk full?)" motion-export $TMP/w.npy -o $TMP/full/out.bvh
+  full "'$TMP/full/out.glb': write failed (disk full?)" motion-export $TMP/w.npy -o $TMP/full/out.glb
+  full "'$TMP/full/out.npz': write failed (disk full?)" motion-export $TMP/w.npy -o $TMP/full/out.npz
+  full "'$TMP/full/out.mp4': the encoder wrote no readable video (disk full?)" motion-render $TMP/w.npy --size 96x96 -o $TMP/full/out.mp4
+  full "'$TMP/full/out.png': write failed (disk full?)" motion-render $TMP/w.npy --size 480x480 -o $TMP/full/out.png
 ]=])

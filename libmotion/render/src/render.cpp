@@ -1004,6 +1004,10 @@ void Renderer::write_video(const std::string& path) {
   check_video_size(m.opt, m.grid);
   TempPath tmp(path);
   const cv::Size size(frame_width(), frame_height());
+  // libav prints its own errors (a file cut by a full disk: "moov atom not found"); the checks
+  // below report them in one line. OpenCV reads this once, at its first FFmpeg call; a value the
+  // user set stays.
+  setenv("OPENCV_FFMPEG_LOGLEVEL", "-8", 0);  // AV_LOG_QUIET
   std::unique_ptr<FrameSink> sink;
   if (m.opt.encoder != VideoEncoder::kFfmpeg) {
     auto cv_sink = std::make_unique<OpenCvSink>();
@@ -1031,7 +1035,7 @@ void Renderer::write_video(const std::string& path) {
   // Check what the encoder left before replacing the output.
   cv::VideoCapture cap(tmp.path(), cv::CAP_FFMPEG);
   if (!cap.isOpened())
-    throw Error(fmt::format("'{}': the encoder wrote no readable video", path));
+    throw Error(fmt::format("'{}': the encoder wrote no readable video (disk full?)", path));
   const auto n = static_cast<int64_t>(cap.get(cv::CAP_PROP_FRAME_COUNT));
   cap.release();
   if (n != m.n_frames)
