@@ -1,0 +1,57 @@
+# Corrupt model files (docs/apps.md "Faults"): the shipped transformer and built-in text
+# encoder, copied into $TMP and damaged there (tests/apps/corrupt.sh): truncated,
+# a header length of 2^40, shapes that claim 4.4 GB or overflow, a flipped bit in the header or the
+# data, a wrong hash. Each is refused with one line that names the file, under a virtual memory
+# limit that the intact file loads in and that the claimed sizes exceed: the loaders check the
+# claims before they allocate. (No semicolons in the scripts: CMake would split there.)
+set(CASE sh ${CMAKE_CURRENT_SOURCE_DIR}/apps/app_case.sh)
+# 3 GiB of address space: an intact load takes well under it (LibTorch, OpenBLAS buffers and
+# thread stacks included), a claimed 4.4 GB tensor does not fit.
+set(CORRUPT_PRELUDE [=[
+  . $BIPO_SOURCE_DIR/tests/apps/corrupt.sh
+  VLIMIT=3145728
+  export OPENBLAS_NUM_THREADS=1
+]=])
+function(bipo_corrupt_test name script)
+  bipo_app_test(${name} COMMAND ${CASE} ok "${CORRUPT_PRELUDE}${script}")
+endfunction()
+
+# The transformer and the built-in text encoder, in a copy of the shipped-defaults layout.
+bipo_corrupt_test(faults/corrupt_model [=[
+  need motion-generate
+  mkdir $TMP/m
+  cp $BIPO_SOURCE_DIR/models/bipo.safetensors $BIPO_SOURCE_DIR/models/tokenizer.tok $BIPO_SOURCE_DIR/models/builtin_text.safetensors $TMP/m/
+  M=$BIPO_SOURCE_DIR/models/bipo.safetensors
+  B=$BIPO_SOURCE_DIR/models/builtin_text.safetensors
+  gen() {
+    BIPO_MODELS_DIR=$TMP/m motion-generate --text 'a person walks' --seed 1 --threads 1 -o $TMP/out.bipo
+  }
+  loads gen
+  rm $TMP/out.bipo
+  head -c $(($(wc -c <$M) / 2)) $M >$TMP/m/bipo.safetensors
+  refused "$TMP/m/bipo.safetensors" gen
+  grep -F "data_offsets out of range" $TMP/refused.err
+  set_len $M $TMP/m/bipo.safetensors 1099511627776
+  refused "safetensors header length 1099511627776 exceeds the file size" gen
+  edit_header $M $TMP/m/bipo.safetensors 's/"shape":\[64\]/"shape":[17179869184,64]/'
+  refused "shape [17179869184, 64] F32 needs 4398046511104 bytes, offsets give 256" gen
+  edit_header $M $TMP/m/bipo.safetensors 's/"shape":\[64\]/"shape":[16777216,64]/'
+  refused "shape [16777216, 64] F32 needs 4294967296 bytes, offsets give 256" gen
+  edit_header $M $TMP/m/bipo.safetensors 's/"shape":\[64\]/"shape":[4611686018427387904,4]/'
+  refused "is too large (its byte count overflows)" gen
+  edit_header $M $TMP/m/bipo.safetensors 's/"tokenizer":"[0-9a-f]*"/"tokenizer":"0000000000000000"/'
+  refused "was trained on tokens of tokenizer 0000000000000000, but" gen
+  edit_header $M $TMP/m/bipo.safetensors 's/"text_encoder_hash":"builtin-[0-9a-f]*"/"text_encoder_hash":"builtin-0000000000000000"/'
+  refused "was trained with text encoder 'builtin' (builtin-0000000000000000), but" gen
+  at=$(grep -abo '"Backbone_block_0.attn.key.bias"' $M | head -n 1 | cut -d: -f1)
+  flip $M $TMP/m/bipo.safetensors $((at + 2))
+  refused "state_dict does not match the model" gen
+  cp $M $TMP/m/bipo.safetensors
+  loads gen
+  rm $TMP/out.bipo
+  # The text encoder: a flipped bit anywhere changes its file hash, which the model records.
+  flip $B $TMP/m/builtin_text.safetensors $(($(wc -c <$B) - 1000))
+  refused "was trained with text encoder 'builtin'" gen
+  set_len $B $TMP/m/builtin_text.safetensors 1099511627776
+  refused "safetensors header length 1099511627776 exceeds the file size" gen
+]=])
