@@ -108,7 +108,7 @@ bipo_app_test(faults/kill_render COMMAND ${CASE} ok [=[
   wait $pid || true
   cmp $TMP/v.mp4 $TMP/old.mp4
   timeout 120 motion-render $TMP/d --limit 2 --size 96x96 -o $TMP/v.mp4
-  ! cmp -s $TMP/v.mp4 $TMP/old.mp4
+  cmp -s $TMP/v.mp4 $TMP/old.mp4 && exit 1 || true
 ]=])
 bipo_app_test(faults/kill_pack COMMAND ${CASE} ok [=[
   need motion-synth motion-pack motion-info
@@ -134,7 +134,7 @@ bipo_app_test(faults/kill_generate COMMAND ${CASE} ok [=[
   wait $pid || true
   cmp $TMP/g.bipo $TMP/old.bipo
   timeout 120 motion-generate --text "a person jumps" --seed 3 -o $TMP/g.bipo
-  ! cmp -s $TMP/g.bipo $TMP/old.bipo
+  cmp -s $TMP/g.bipo $TMP/old.bipo && exit 1 || true
 ]=])
 
 # A full disk: a 64 KiB tmpfs, mounted in a mount namespace of the test's own

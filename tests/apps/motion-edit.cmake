@@ -42,14 +42,14 @@ bipo_tiny_test(edit/tiny_features_keep_outside_frames ok "${EDIT_IN}" [=[
   test "$(stat -c %s $TMP/e.npy)" -eq "$S"
   cmp -n $((H + 40 * 1052)) $TMP/in.npy $TMP/e.npy
   cmp -i $((H + 80 * 1052)) $TMP/in.npy $TMP/e.npy
-  ! cmp -s -i $((H + 40 * 1052)) -n $((40 * 1052)) $TMP/in.npy $TMP/e.npy
+  cmp -s -i $((H + 40 * 1052)) -n $((40 * 1052)) $TMP/in.npy $TMP/e.npy && exit 1 || true
   motion-info --json $TMP/e.npy
   # --outpaint on 99 frames (24 tokens): frames 24:72 are kept, the end window also covers 96:99.
   test "$T" -eq 99
   motion-edit $TMP/in.npy $M --outpaint --text 'a person jumps' --seed 2 -o $TMP/o.npy
   test "$(stat -c %s $TMP/o.npy)" -eq "$S"
   cmp -i $((H + 24 * 1052)) -n $((48 * 1052)) $TMP/in.npy $TMP/o.npy
-  ! cmp -s -i $((H + 96 * 1052)) $TMP/in.npy $TMP/o.npy
+  cmp -s -i $((H + 96 * 1052)) $TMP/in.npy $TMP/o.npy && exit 1 || true
   motion-edit $TMP/in.npy $M --frames 40:80 --parts L_Arm,R_Arm --text 'a person waves' --seed 2 -o $TMP/p.bipo
   motion-info --json $TMP/p.bipo | grep -F '"edits":[{"frames":[40,80],"parts":["L_Arm","R_Arm"]}'
   motion-edit $TMP/in.npy $M --frames 40:80 --parts L_Arm,R_Arm --text 'a person waves' --seed 2 -o $TMP/q.bipo

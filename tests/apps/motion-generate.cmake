@@ -49,13 +49,13 @@ bipo_tiny_test(generate/tiny_same_seed_same_bytes ok [=[
   motion-generate --model $TINY/bipo.safetensors --tokenizer $TINY/tiny.tok --text 'a person jogs' --samples 2 --seed 5 -o $TMP/b.bipo
   cmp $TMP/a.bipo $TMP/b.bipo
   motion-generate --model $TINY/bipo.safetensors --tokenizer $TINY/tiny.tok --text 'a person jogs' --samples 2 --seed 6 -o $TMP/c.bipo
-  ! cmp -s $TMP/a.bipo $TMP/c.bipo
+  cmp -s $TMP/a.bipo $TMP/c.bipo && exit 1 || true
 ]=])
 # Token records carry the tokenizer hash: the tokenizer detokenizes them, another one refuses them.
 bipo_tiny_test(generate/tiny_tokens_carry_tokenizer ok [=[
   motion-generate --model $TINY/bipo.safetensors --tokenizer $TINY/tiny.tok --text 'a person waves' --length 20 --as tokens -o $TMP/t.bipo
   motion-detokenize $TMP/t.bipo -m $TINY/tiny.tok | motion-info - | grep -E 'features +float32 +\(20, 263\)'
-  ! motion-detokenize $TMP/t.bipo -m $BIPO_SOURCE_DIR/tests/data/versioning/tokenizer_v1.safetensors -o $TMP/x.bipo 2>$TMP/err
+  motion-detokenize $TMP/t.bipo -m $BIPO_SOURCE_DIR/tests/data/versioning/tokenizer_v1.safetensors -o $TMP/x.bipo 2>$TMP/err && exit 1 || true
   grep -F 'this model is 600b3856180385bb' $TMP/err
 ]=])
 # The shipped-defaults layout: no flags but the text, piped into motion-render.
