@@ -1,6 +1,7 @@
 // motion-train-bipo: trains the BiPO transformer with the official recipe; every choice of the
 // recipe is a flag (BA / PO ablations included). An adapter over bipo::run_transformer_training
 // (bipo_train/transformer_run.h), which documents the run folder.
+#include "bipo_train/blas_threads.h"
 #include "bipo_train/transformer_run.h"
 #include "common/app.h"
 #include "common/args.h"
@@ -68,6 +69,7 @@ int main(int argc, char** argv) {
     app::add_dist_options(*cli, d);
     app::parse(*cli, argc, argv);
     app::apply_threads(o);
+    bipo_train::pin_blas_threads(torch::get_num_threads());  // docs/apps.md "Determinism"
     r.output = o.output;
     r.split = o.split;
     r.seed = o.seed;

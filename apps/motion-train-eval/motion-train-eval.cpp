@@ -8,6 +8,7 @@
 
 #include "bipo/error.h"
 #include "bipo/evaluator.h"
+#include "bipo_train/blas_threads.h"
 #include "bipo_train/evaluator_training.h"
 #include "common/app.h"
 #include "common/bipo/model_args.h"
@@ -59,6 +60,7 @@ int train_main(int argc, char** argv) {
     opt.sizes.dim_movement_enc_hidden = opt.sizes.dim_movement_latent = 128;
     opt.sizes.dim_motion_hidden = 256;
   }
+  bipo_train::pin_blas_threads(torch::get_num_threads());  // docs/apps.md "Determinism"
   const auto dist = app::join_dist(d);
   const bool lead = !dist || dist->rank() == 0;  // rank 0 reports and writes
   if (lead) opt.progress = [](const std::string& line) { fmt::print(stderr, "{}\n", line); };

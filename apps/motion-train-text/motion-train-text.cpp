@@ -6,6 +6,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "bipo_train/blas_threads.h"
 #include "bipo_train/text_train.h"
 #include "common/app.h"
 #include "common/bipo/model_args.h"
@@ -52,6 +53,7 @@ int main(int argc, char** argv) {
                "embeddings are all-gathered, so N ranks train as one process.");
     CLI11_PARSE(cli, argc, argv);
     torch::set_num_threads(threads);
+    bipo_train::pin_blas_threads(threads);  // docs/apps.md "Determinism"
     const auto dist = app::join_dist(d);
     const bool lead = !dist || dist->rank() == 0;  // rank 0 reports and writes
     quiet = quiet || !lead;

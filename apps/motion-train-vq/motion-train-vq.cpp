@@ -2,6 +2,7 @@
 // over bipo_train::run_vq_training (bipo_train/vq_run.h), which documents the run folder.
 #include <fstream>
 
+#include "bipo_train/blas_threads.h"
 #include "bipo_train/vq_run.h"
 #include "common/app.h"
 #include "common/args.h"
@@ -50,6 +51,7 @@ int main(int argc, char** argv) {
     app::parse(*cli, argc, argv);
     o.seed = common.seed;
     app::apply_threads(common);
+    bipo_train::pin_blas_threads(torch::get_num_threads());  // docs/apps.md "Determinism"
     r.device = common.device;
     r.config = bipo::VQConfig::uniform(root_width, width, codes);
     r.config.down_t = down_t, r.config.depth = depth;

@@ -19,6 +19,7 @@
 #include "bipo/text_encoder.h"
 #include "bipo/token_io.h"
 #include "bipo/tokenizer.h"
+#include "bipo_train/checkpoint.h"
 #include "bipo_train/vq_trainer.h"
 #include "motion/stream/record_source.h"
 
@@ -170,6 +171,7 @@ TransformerRunResult run_transformer_training(TransformerRunOptions o) {
   const std::string last = (fs::path(o.run_dir) / "last.safetensors").string();
   const std::string state = (fs::path(o.run_dir) / "last.state").string();
   const std::string best_path = (fs::path(o.run_dir) / "best.safetensors").string();
+  const std::string prev = (fs::path(o.run_dir) / "last.prev.safetensors").string();  // bipo_train/checkpoint.h
   auto& t = o.train;
   DistGroup* dist = o.dist.get();
   const bool lead = !dist || dist->rank() == 0;  // rank 0 validates and writes
@@ -183,6 +185,14 @@ TransformerRunResult run_transformer_training(TransformerRunOptions o) {
   if (o.resume) {
     if (!fs::exists(last) || !fs::exists(state))
       throw Error(fmt::format("--resume: '{}' or '{}' is missing", last, state));
+    if (lead && bipo_train::match_checkpoint_to_state(last, prev, state, [](const std::string& p) -> int64_t {
+          try {
+            return std::stoll(read_safetensors(p).metadata.at("iterations"));
+          } catch (const std::exception& e) {
+            throw Error(fmt::format("--resume: '{}': no training iteration recorded: {}", p, e.what()));
+          }
+        }))
+      say(o, fmt::format("the run stopped between its two checkpoint files: resuming from '{}'", prev));
     resumed_meta = read_safetensors(last).metadata;
     recipe = nlohmann::json::parse(resumed_meta.at("train"));
     // iters may extend a finished run; everything else is the recorded recipe.
@@ -311,6 +321,10 @@ TransformerRunResult run_transformer_training(TransformerRunOptions o) {
 
   const std::string csv_path = (fs::path(o.run_dir) / "log.csv").string();
   std::ofstream log, extra_log;
+  if (lead && o.resume) {
+    bipo_train::trim_log(csv_path, trainer.iteration());
+    if (!o.csv.empty()) bipo_train::trim_log(o.csv, trainer.iteration());
+  }
   if (lead) log.open(csv_path, o.resume ? std::ios::app : std::ios::trunc);
   const std::string header = "iteration,lr,loss,loss_ar,loss_bi,val_loss,val_ar,val_bi\n";
   if (lead && !o.resume) log << header;
@@ -380,6 +394,7 @@ TransformerRunResult run_transformer_training(TransformerRunOptions o) {
     }
     if (save) {
       log.flush();
+      bipo_train::keep_previous_checkpoint(last, prev);
       save_transformer(last, model, metadata(last, v.loss));
       std::ostringstream extra;
       extra << rng << ' ' << fmt::format("{:.17g}", best);

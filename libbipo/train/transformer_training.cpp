@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <cstring>
 
+#include "bipo_train/checkpoint.h"
 #include "bipo/error.h"
 
 namespace bipo {
@@ -201,10 +202,7 @@ void TransformerTrainer::save_state(const std::string& path, const std::string& 
   torch::serialize::OutputArchive opt_ar;
   optimizer_->save(opt_ar);
   ar.write("optimizer", opt_ar);
-  const std::string tmp = path + ".tmp";
-  ar.save_to(tmp);
-  if (std::rename(tmp.c_str(), path.c_str()) != 0)
-    throw Error(fmt::format("'{}': cannot rename the training state into place", path));
+  bipo_train::save_state_archive(ar, path);  // bipo_train/checkpoint.h
 }
 
 std::string TransformerTrainer::load_state(const std::string& path) {

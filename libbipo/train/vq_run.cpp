@@ -11,6 +11,8 @@
 #include "bipo/convert.h"
 #include "bipo/device.h"
 #include "bipo/error.h"
+#include "bipo/state_dict.h"
+#include "bipo_train/checkpoint.h"
 #include "motion/data/dataset.h"
 #include "motion/data/loader.h"
 
@@ -31,7 +33,18 @@ VQRunResult run_vq_training(VQRunOptions o) {
   const motion::Dataset ds(o.data);
   auto norm = motion::Normalizer::load(ds.mean_path(), ds.std_path());
   const std::string last = o.run_dir + "/last.tok", state = o.run_dir + "/last.state";
+  const std::string prev = o.run_dir + "/last.prev.tok";  // bipo_train/checkpoint.h
   if (lead) fs::create_directories(o.run_dir);
+  if (o.resume && lead) {
+    const bool restored = match_checkpoint_to_state(last, prev, state, [](const std::string& p) {
+      try {
+        return nlohmann::json::parse(bipo::read_safetensors(p).metadata.at("train")).at("iteration").get<int64_t>();
+      } catch (const std::exception& e) {
+        throw bipo::Error(fmt::format("--resume: '{}': no training iteration recorded: {}", p, e.what()));
+      }
+    });
+    if (restored) say(fmt::format("the run stopped between its two checkpoint files: resuming from '{}'", prev));
+  }
   torch::manual_seed(opt.seed);
   bipo::Tokenizer tok = o.resume ? bipo::Tokenizer::load(last, dev) : bipo::Tokenizer(o.config, norm, dev);
   if (o.resume) opt = VQTrainOptions::from_json(tok.train_info().at("options"));
@@ -59,6 +72,7 @@ VQRunResult run_vq_training(VQRunOptions o) {
   const auto parts = tok.config().parts;
   std::ofstream csv;
   if (lead) {
+    if (o.resume) trim_log(o.run_dir + "/log.csv", tr.iteration());
     csv.open(o.run_dir + "/log.csv", o.resume ? std::ios::app : std::ios::trunc);
     if (!o.resume) {
       csv << "iteration,lr,loss,recon,commit,vel";
@@ -79,6 +93,7 @@ VQRunResult run_vq_training(VQRunOptions o) {
       best = mpjpe;
       tok.save(o.run_dir + "/best.tok");
     }
+    keep_previous_checkpoint(last, prev);
     tok.save(last);
     tr.save_state(state);
     write_loss_plot(o.run_dir + "/loss.png", curve);

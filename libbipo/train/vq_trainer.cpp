@@ -9,7 +9,9 @@
 
 #include "bipo/convert.h"
 #include "bipo/error.h"
+#include "bipo_train/checkpoint.h"
 #include "motion/core/features.h"
+#include "motion/io/file.h"
 
 namespace bipo_train {
 
@@ -245,10 +247,7 @@ void VQTrainer::save_state(const std::string& path) const {
   torch::serialize::OutputArchive opt_ar;
   optim_->save(opt_ar);
   ar.write("optimizer", opt_ar);
-  const std::string tmp = path + ".tmp";
-  ar.save_to(tmp);
-  if (std::rename(tmp.c_str(), path.c_str()) != 0)
-    throw Error(fmt::format("'{}': cannot rename the training state into place", path));
+  save_state_archive(ar, path);  // bipo_train/checkpoint.h
 }
 
 void VQTrainer::load_state(const std::string& path) {
@@ -284,12 +283,24 @@ void VQTrainer::load_state(const std::string& path) {
   }
 }
 
+namespace {
+
+// Like every output, the plot is renamed into place when complete (a kill mid-write leaves the
+// old one), and a failed write (a full disk) throws.
+void write_png_atomic(const std::string& path, const cv::Mat& img) {
+  std::vector<uchar> png;
+  if (!cv::imencode(".png", img, png)) throw Error(fmt::format("'{}': cannot encode the PNG", path));
+  motion::write_file_atomic(path, png.data(), png.size());
+}
+
+}  // namespace
+
 void write_loss_plot(const std::string& path, const std::vector<std::array<double, 4>>& rows,
                      const std::array<std::string, 3>& labels) {
   const int W = 900, H = 500, L = 70, R = 70, T = 30, B = 50;
   cv::Mat img(H, W, CV_8UC3, cv::Scalar(255, 255, 255));
   if (rows.empty()) {
-    cv::imwrite(path, img);
+    write_png_atomic(path, img);
     return;
   }
   double x0 = rows.front()[0], x1 = std::max(rows.back()[0], x0 + 1);
@@ -333,7 +344,7 @@ void write_loss_plot(const std::string& path, const std::vector<std::array<doubl
   }
   text(fmt::format("iteration {:.0f}", x0), {L, H - B + 20}, cv::Scalar(0, 0, 0));
   text(fmt::format("{:.0f}", x1), {W - R - 50, H - B + 20}, cv::Scalar(0, 0, 0));
-  if (!cv::imwrite(path, img)) throw Error(fmt::format("'{}': cannot write the loss plot", path));
+  write_png_atomic(path, img);
 }
 
 }  // namespace bipo_train

@@ -1,3 +1,4 @@
+include(${CMAKE_CURRENT_LIST_DIR}/tiny_bipo.cmake)
 # Determinism: the same seed and input give the same bytes, whatever the BLAS thread count and
 # the torch thread count (docs/generation.md). Another seed gives other bytes.
 set(CASE sh ${CMAKE_CURRENT_SOURCE_DIR}/apps/app_case.sh)
@@ -21,4 +22,58 @@ bipo_app_test(determinism/threads COMMAND ${CASE} ok [=[
   done
   cmp $TMP/tok1.bipo $TMP/tok2.bipo
   cmp $TMP/edit1.bipo $TMP/edit2.bipo
+]=])
+
+# Training: 10 steps of each trainer, run twice with the same seed, input and --threads, give the
+# same bytes, and the same bytes again with OPENBLAS_NUM_THREADS=2: the trainers pin their BLAS
+# pool to their torch thread count (docs/apps.md "Determinism"). Another seed gives other bytes.
+bipo_app_test(determinism/train_vq_text_eval COMMAND ${CASE} ok [=[
+  need motion-synth motion-train-vq motion-train-text motion-train-eval
+  motion-synth --small -q --no-pack -o $TMP/d
+  for r in a b c s
+  do
+    blas=1
+    seed=1
+    if [ $r = c ]
+    then
+      blas=2
+    fi
+    if [ $r = s ]
+    then
+      seed=2
+    fi
+    export OPENBLAS_NUM_THREADS=$blas
+    motion-train-vq $TMP/d -o $TMP/vq_$r --root-width 64 --width 64 --codes 64 --depth 1 --batch 8 --window 64 --warmup 2 --iters 8 --eval-every 10 --val-clips 1 --val-split test --seed $seed --threads 1 --log-level error
+    motion-train-text -q --data $TMP/d -o $TMP/text_$r.safetensors --epochs 1 --embed 64 --hidden 64 --motion-hidden 64 --batch-size 4 --seed $seed --threads 1
+    motion-train-eval --data $TMP/d --split train -o $TMP/eval_$r.safetensors --size small --word-dim 16 --decomp-iters 5 --match-iters 5 --decomp-batch 8 --batch-size 8 --seed $seed 2>/dev/null
+  done
+  for f in vq_%/last.tok vq_%/log.csv text_%.safetensors eval_%.safetensors
+  do
+    a=$TMP/$(echo $f | sed s/%/a/)
+    cmp $a $TMP/$(echo $f | sed s/%/b/)
+    cmp $a $TMP/$(echo $f | sed s/%/c/)
+    if [ "${f%log.csv}" = "$f" ] && cmp -s $a $TMP/$(echo $f | sed s/%/s/)
+    then
+      echo "FAIL: $f: another seed gave the same bytes"
+      exit 1
+    fi
+    echo "$f: the same bytes at 1 and 2 BLAS threads, other bytes with another seed"
+  done
+]=])
+bipo_tiny_test(determinism/train_bipo ok [=[
+  set -- $TINY/train.bipo --batch 8 --embed-dim 64 --layers 2 --heads 2 --iters 10 --save-every 10 --threads 1
+  OPENBLAS_NUM_THREADS=1 motion-train-bipo "$@" --seed 3 --cache-dir $TMP/cache -o $TMP/a.safetensors 2>/dev/null
+  OPENBLAS_NUM_THREADS=1 motion-train-bipo "$@" --seed 3 --cache-dir $TMP/cache -o $TMP/b.safetensors 2>/dev/null
+  OPENBLAS_NUM_THREADS=2 motion-train-bipo "$@" --seed 3 --cache-dir $TMP/cache -o $TMP/c.safetensors 2>/dev/null
+  env -u OPENBLAS_NUM_THREADS -u OMP_NUM_THREADS motion-train-bipo "$@" --seed 3 --cache-dir $TMP/cache -o $TMP/o.safetensors 2>/dev/null
+  OPENBLAS_NUM_THREADS=1 motion-train-bipo "$@" --seed 4 --cache-dir $TMP/cache -o $TMP/s.safetensors 2>/dev/null
+  cmp $TMP/a.safetensors $TMP/b.safetensors
+  cmp $TMP/a.safetensors $TMP/c.safetensors
+  cmp $TMP/a.safetensors $TMP/o.safetensors
+  if cmp -s $TMP/a.safetensors $TMP/s.safetensors
+  then
+    echo "FAIL: another seed gave the same bytes"
+    exit 1
+  fi
+  echo "10 steps: the same bytes at 1, 2 and the default BLAS threads, other bytes with another seed"
 ]=])

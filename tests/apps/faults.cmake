@@ -155,3 +155,78 @@ bipo_app_test(faults/full_disk COMMAND ${CASE} ok [=[
   full "'$TMP/full/out.mp4': the encoder wrote no readable video (disk full?)" motion-render $TMP/w.npy --size 96x96 -o $TMP/full/out.mp4
   full "'$TMP/full/out.png': write failed (disk full?)" motion-render $TMP/w.npy --size 480x480 -o $TMP/full/out.png
 ]=])
+bipo_app_test(faults/full_disk_models COMMAND ${CASE} ok [=[
+  need motion-synth motion-features motion-generate motion-edit
+  full() {
+    sh $BIPO_SOURCE_DIR/tests/apps/full_disk.sh 64k $TMP/full "$@"
+  }
+  export OPENBLAS_NUM_THREADS=1
+  motion-synth --family walk --seconds 10 --seed 1 | motion-features -o $TMP/f.npy
+  full "'$TMP/full/out.bipo': writing record 0 ('gen0000') failed" motion-generate --text 'a person walks' --seed 1 --threads 1 -o $TMP/full/out.bipo
+  full "'$TMP/full/out.npy': write failed (disk full?)" motion-generate --text 'a person walks' --seed 1 --threads 1 -o $TMP/full/out.npy
+  full "'$TMP/full/out.npy': write failed (disk full?)" motion-edit $TMP/f.npy --inpaint --text 'a person jumps' --seed 1 --threads 1 -o $TMP/full/out.npy
+  full "'$TMP/full/out.bipo': writing record 0" motion-edit $TMP/f.npy --inpaint --text 'a person jumps' --seed 1 --threads 1 -o $TMP/full/out.bipo
+]=])
+
+# motion-edit --batch 32 over a dataset folder, killed and run again (docs/apps.md "Faults"):
+# with -o the output is all or nothing (absent, or the old file, after a kill), and the run
+# again gives every record once, in the input's order, the same bytes as before. On
+# stdout, what went out before the kill is a byte prefix of the whole output: whole records.
+bipo_app_test(faults/kill_edit_batch COMMAND ${CASE} ok [=[
+  need motion-synth motion-edit motion-info
+  export OPENBLAS_NUM_THREADS=1
+  motion-synth --clips 96 -q --no-pack -o $TMP/d
+  set -- motion-edit $TMP/d --inpaint --seed 1 --threads 1
+  t0=$(date +%s%N)
+  timeout 300 "$@" --batch 32 -o $TMP/ref.bipo
+  span=$((($(date +%s%N) - t0) / 1000000))
+  # every record once, in the input's order
+  motion-info $TMP/d | grep ' features ' | awk '{print $2}' >$TMP/names.in
+  motion-info $TMP/ref.bipo | grep ' features ' | awk '{print $2}' >$TMP/names.out
+  test "$(wc -l <$TMP/names.in)" = 96
+  cmp $TMP/names.in $TMP/names.out
+  echo "96 records in $span ms"
+  # killed at three points: nothing at the destination, then the old file kept
+  # (a run that ends before its kill, the machine being faster than for the reference, must
+  # have written the whole output)
+  for frac in 1 2 3
+  do
+    "$@" --batch 32 -o $TMP/out.bipo 2>/dev/null & pid=$!
+    sleep $((span * frac / 8 / 1000)).$(printf %03d $((span * frac / 8 % 1000)))
+    kill -9 $pid 2>/dev/null || true
+    rc=0
+    wait $pid || rc=$?
+    if [ $rc = 0 ]
+    then
+      cmp $TMP/ref.bipo $TMP/out.bipo
+      rm $TMP/out.bipo
+    else
+      test ! -e $TMP/out.bipo
+    fi
+  done
+  cp $TMP/ref.bipo $TMP/old.bipo
+  printf 'not a stream' >$TMP/out.bipo
+  "$@" --batch 32 -o $TMP/out.bipo 2>/dev/null & pid=$!
+  sleep $((span / 4 / 1000)).$(printf %03d $((span / 4 % 1000)))
+  kill -9 $pid 2>/dev/null || true
+  rc=0
+  wait $pid || rc=$?
+  if [ $rc != 0 ]
+  then
+    test "$(cat $TMP/out.bipo)" = "not a stream"
+  fi
+  # run again: the same bytes as the uninterrupted run. (Not yet with another --batch: in
+  # batches of 7 the output differs from batches of 32, although --help says it does not
+  # depend on it; see docs/apps.md.)
+  timeout 300 "$@" --batch 32 -o $TMP/out.bipo
+  cmp $TMP/ref.bipo $TMP/out.bipo
+  # on stdout, the records before the kill are out whole: a byte prefix of the whole output
+  "$@" --batch 32 >$TMP/part.bipo 2>/dev/null & pid=$!
+  sleep $((span / 2 / 1000)).$(printf %03d $((span / 2 % 1000)))
+  kill -9 $pid 2>/dev/null || true
+  wait $pid || true
+  size=$(stat -c %s $TMP/part.bipo)
+  echo "stdout at the kill: $size of $(stat -c %s $TMP/ref.bipo) bytes"
+  cmp -n $size $TMP/part.bipo $TMP/ref.bipo
+  rm $TMP/out.bipo $TMP/part.bipo
+]=])
