@@ -2,6 +2,7 @@
 // recipe is a flag (BA / PO ablations included). An adapter over bipo::run_transformer_training
 // (bipo_train/transformer_run.h), which documents the run folder.
 #include "bipo/generate.h"
+#include "bipo_train/blas_threads.h"
 #include "bipo_train/transformer_run.h"
 #include "common/app.h"
 #include "common/args.h"
@@ -76,6 +77,7 @@ int main(int argc, char** argv) {
     // Every step allocates and frees the same activations: keep them in the heap instead of
     // faulting fresh pages in each time (as the generation tools do).
     bipo::keep_freed_memory();
+    bipo_train::pin_blas_threads(torch::get_num_threads());  // docs/apps.md "Determinism"
     r.output = o.output;
     r.split = o.split;
     r.seed = o.seed;

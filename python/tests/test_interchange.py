@@ -33,7 +33,7 @@ class Interchange(u.TempDirCase):
 
     def test_export_bvh_equals_motion_export(self):
         for src in (FEATS, JOINTS):
-            u.tool("motion-export", src, "-o", self.path("cli.bvh"), "--units", "cm", "--fix-feet")
+            u.tool("motion-export", src, "-o", self.path("cli.bvh"), "--units", "cm", "--fix-feet", "--bone-lengths", "off")
             bm.export_bvh(np.load(src), self.path("py.bvh"), units="cm", fix_feet=True)
             self.assertEqual(read(self.path("py.bvh")), read(self.path("cli.bvh")))
         # BVH -> our joints -> BVH: the exported file imports back to the same joints.
@@ -43,7 +43,8 @@ class Interchange(u.TempDirCase):
         self.assertLess(np.abs(back - j).max(), 1e-3)
 
     def test_export_glb_equals_motion_export(self):
-        u.tool("motion-export", FEATS, "-o", self.path("cli.glb"))
+        # The module's export does not project onto bone lengths (motion-export does by default).
+        u.tool("motion-export", FEATS, "-o", self.path("cli.glb"), "--bone-lengths", "off")
         bm.export_glb(np.load(FEATS), self.path("py.glb"), name="012314")
         self.assertEqual(read(self.path("py.glb")), read(self.path("cli.glb")))
 
