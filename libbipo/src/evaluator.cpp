@@ -5,6 +5,7 @@
 #include <filesystem>
 
 #include "bipo/error.h"
+#include "bipo/threads.h"
 
 namespace bipo {
 
@@ -184,6 +185,7 @@ EvaluatorImpl::EvaluatorImpl(const EvaluatorConfig& cfg) : cfg_(cfg) {
 torch::Tensor EvaluatorImpl::motion_embedding(const torch::Tensor& motions,
                                               const torch::Tensor& m_lens) {
   torch::NoGradGuard no_grad;
+  ScopedBlasThreads one(1);  // the same embeddings for every BLAS thread count (motion-eval's ranks)
   if (motions.dim() != 3 || motions.size(2) != cfg_.dim_pose || motions.size(1) % cfg_.unit_length)
     throw Error(fmt::format(
         "evaluator: expected motions [B, T, {}] with T a multiple of {}, got {}", cfg_.dim_pose,
@@ -202,6 +204,7 @@ torch::Tensor EvaluatorImpl::text_embedding(const torch::Tensor& word_embs,
                                             const torch::Tensor& pos_ohot,
                                             const torch::Tensor& sent_lens) {
   torch::NoGradGuard no_grad;
+  ScopedBlasThreads one(1);
   return text_encoder->forward(word_embs.to(torch::kFloat32), pos_ohot.to(torch::kFloat32),
                                sent_lens);
 }

@@ -119,9 +119,19 @@ bipo_app_test(faults/kill_pack COMMAND ${CASE} ok [=[
   sleep 0.5
   kill -9 $pid
   wait $pid || true
-  cmp $TMP/p.h5 $TMP/old.h5
+  cp $TMP/p.h5 $TMP/killed.h5
   timeout 120 motion-pack $TMP/d -o $TMP/p.h5
-  motion-info $TMP/p.h5 | tail -n 1
+  full=$(motion-info $TMP/p.h5 | tail -n 1)
+  echo "complete pack: $full"
+  # The destination after the kill is the old pack, or (on a machine fast enough to finish in
+  # 0.5 s) the complete new one: never a partial file.
+  if cmp -s $TMP/killed.h5 $TMP/old.h5
+  then
+    echo "after the kill: the old pack"
+  else
+    test "$(motion-info $TMP/killed.h5 | tail -n 1)" = "$full"
+    echo "after the kill: the complete new pack"
+  fi
 ]=])
 bipo_app_test(faults/kill_generate COMMAND ${CASE} ok [=[
   need motion-generate
