@@ -121,15 +121,16 @@ bipo_app_test(faults/kill_pack COMMAND ${CASE} ok [=[
   wait $pid || true
   cp $TMP/p.h5 $TMP/killed.h5
   timeout 120 motion-pack $TMP/d -o $TMP/p.h5
-  full=$(motion-info $TMP/p.h5 | tail -n 1)
-  echo "complete pack: $full"
+  full=$(stat -c %s $TMP/p.h5)
+  echo "complete pack: $full bytes"
   # The destination after the kill is the old pack, or (on a machine fast enough to finish in
-  # 0.5 s) the complete new one: never a partial file.
+  # 0.5 s) the complete new one, never a partial file. A pack's bytes carry HDF5 timestamps,
+  # so the complete one is recognised by its size.
   if cmp -s $TMP/killed.h5 $TMP/old.h5
   then
     echo "after the kill: the old pack"
   else
-    test "$(motion-info $TMP/killed.h5 | tail -n 1)" = "$full"
+    test "$(stat -c %s $TMP/killed.h5)" = "$full"
     echo "after the kill: the complete new pack"
   fi
 ]=])
