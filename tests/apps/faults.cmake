@@ -104,7 +104,7 @@ bipo_app_test(faults/kill_render COMMAND ${CASE} ok [=[
   cp $TMP/v.mp4 $TMP/old.mp4
   motion-render $TMP/d --size 480x480 -o $TMP/v.mp4 2>/dev/null & pid=$!
   sleep 1.5
-  kill -9 $pid
+  kill -9 $pid 2>/dev/null || true
   wait $pid || true
   cmp $TMP/v.mp4 $TMP/old.mp4
   timeout 120 motion-render $TMP/d --limit 2 --size 96x96 -o $TMP/v.mp4
@@ -117,7 +117,7 @@ bipo_app_test(faults/kill_pack COMMAND ${CASE} ok [=[
   cp $TMP/p.h5 $TMP/old.h5
   motion-pack $TMP/d -o $TMP/p.h5 2>/dev/null & pid=$!
   sleep 0.5
-  kill -9 $pid
+  kill -9 $pid 2>/dev/null || true
   wait $pid || true
   cp $TMP/p.h5 $TMP/killed.h5
   timeout 120 motion-pack $TMP/d -o $TMP/p.h5
@@ -141,7 +141,7 @@ bipo_app_test(faults/kill_generate COMMAND ${CASE} ok [=[
   yes "a person jumps" | head -n 400 > $TMP/prompts.txt
   motion-generate --text-file $TMP/prompts.txt --seed 2 --threads 1 -o $TMP/g.bipo 2>/dev/null & pid=$!
   sleep 2
-  kill -9 $pid
+  kill -9 $pid 2>/dev/null || true
   wait $pid || true
   cmp $TMP/g.bipo $TMP/old.bipo
   timeout 120 motion-generate --text "a person jumps" --seed 3 -o $TMP/g.bipo
