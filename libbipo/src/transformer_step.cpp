@@ -9,6 +9,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -103,6 +104,34 @@ NormW norm_of(const torch::nn::LayerNormImpl& l) { return {l.weight.data_ptr<flo
 
 bool usable(const torch::Tensor& t) {
   return !t.defined() || (t.device().is_cpu() && t.scalar_type() == torch::kFloat && t.is_contiguous());
+}
+
+// The fuse of a layer for part p: x += alpha * MLP(the other parts' z, concatenated), GELU
+// after every Linear. z[q] [rows, C] for every part; the MLP ping-pongs between two flat
+// buffers, each viewed as [rows, out] (contiguous).
+void fuse_add(const std::array<const float*, kNumParts>& z, int p, int rows, int C, const std::vector<LinearW>& mlp,
+              const torch::Tensor& fuse_in, const torch::Tensor& buf_a, const torch::Tensor& buf_b, float alpha,
+              float* x) {
+  float* in = fuse_in.data_ptr<float>();
+  const int n_in = (kNumParts - 1) * C;
+  int off = 0;
+  for (int q = 0; q < kNumParts; ++q) {
+    if (q == p) continue;
+    for (int r = 0; r < rows; ++r)
+      std::memcpy(in + static_cast<size_t>(r) * n_in + off, z[static_cast<size_t>(q)] + static_cast<size_t>(r) * C,
+                  sizeof(float) * C);
+    off += C;
+  }
+  torch::Tensor cur = fuse_in;
+  for (size_t j = 0; j < mlp.size(); ++j) {
+    const auto& lw = mlp[j];
+    auto out = (j % 2 == 0 ? buf_a : buf_b).narrow(0, 0, int64_t{rows} * lw.out).view({rows, lw.out});
+    dense(lw.w, lw.b, cur.data_ptr<float>(), out.data_ptr<float>(), rows, lw.in, lw.out);
+    at::gelu_out(out, out);
+    cur = out;
+  }
+  const float* m = cur.data_ptr<float>();
+  for (int e = 0; e < rows * C; ++e) x[e] += alpha * m[e];
 }
 
 }  // namespace
@@ -220,30 +249,9 @@ std::vector<torch::Tensor> BipoTransformerImpl::raw_step(KvCache& cache, const t
       const float* z = P.z.data_ptr<float>();
       std::memcpy(x, z, sizeof(float) * rows * C);
       if (fused) {
-        // x = z + alpha * MLP(cat of the other parts' z), GELU after every Linear.
-        float* in = P.fuse_in.data_ptr<float>();
-        const int n_in = (kNumParts - 1) * C;
-        for (int r = 0; r < rows; ++r) {
-          int off = 0;
-          for (int q = 0; q < kNumParts; ++q) {
-            if (q == p) continue;
-            std::memcpy(in + static_cast<size_t>(r) * n_in + off,
-                        ws.parts[static_cast<size_t>(q)].z.data_ptr<float>() + static_cast<size_t>(r) * C,
-                        sizeof(float) * C);
-            off += C;
-          }
-        }
-        // Ping-pong between two flat buffers, each viewed as [B, out] (contiguous).
-        torch::Tensor cur = P.fuse_in;
-        for (size_t j = 0; j < W.fuse.size(); ++j) {
-          const auto& lw = W.fuse[j];
-          auto out = (j % 2 == 0 ? P.fuse_a : P.fuse_b).narrow(0, 0, B * lw.out).view({B, lw.out});
-          dense(lw.w, lw.b, cur.data_ptr<float>(), out.data_ptr<float>(), rows, lw.in, lw.out);
-          at::gelu_out(out, out);
-          cur = out;
-        }
-        const float* m = cur.data_ptr<float>();
-        for (int e = 0; e < rows * C; ++e) x[e] += alpha * m[e];
+        std::array<const float*, kNumParts> zs{};
+        for (int q = 0; q < kNumParts; ++q) zs[static_cast<size_t>(q)] = ws.parts[static_cast<size_t>(q)].z.data_ptr<float>();
+        fuse_add(zs, p, rows, C, W.fuse, P.fuse_in, P.fuse_a, P.fuse_b, alpha, x);
       }
       // Attention over the cache: rows 0..pos of part p, layer i.
       float* a = P.a.data_ptr<float>();
@@ -418,26 +426,9 @@ std::vector<torch::Tensor> BipoTransformerImpl::raw_bi_layers(const std::vector<
       float* x = P.x.data_ptr<float>();
       std::memcpy(x, P.z.data_ptr<float>(), sizeof(float) * rows * C);
       if (fused) {
-        float* in = P.fuse_in.data_ptr<float>();
-        const int n_in = (kNumParts - 1) * C;
-        int off = 0;
-        for (int q = 0; q < kNumParts; ++q) {
-          if (q == p) continue;
-          const float* zq = ws.parts[static_cast<size_t>(q)].z.data_ptr<float>();
-          for (int r = 0; r < rows; ++r)
-            std::memcpy(in + static_cast<size_t>(r) * n_in + off, zq + static_cast<size_t>(r) * C, sizeof(float) * C);
-          off += C;
-        }
-        torch::Tensor cur = P.fuse_in;
-        for (size_t j = 0; j < W.fuse.size(); ++j) {
-          const auto& lw = W.fuse[j];
-          auto o = (j % 2 == 0 ? P.fuse_a : P.fuse_b).narrow(0, 0, R * lw.out).view({R, lw.out});
-          dense(lw.w, lw.b, cur.data_ptr<float>(), o.data_ptr<float>(), rows, lw.in, lw.out);
-          at::gelu_out(o, o);
-          cur = o;
-        }
-        const float* m = cur.data_ptr<float>();
-        for (int e = 0; e < rows * C; ++e) x[e] += alpha * m[e];
+        std::array<const float*, kNumParts> zs{};
+        for (int q = 0; q < kNumParts; ++q) zs[static_cast<size_t>(q)] = ws.parts[static_cast<size_t>(q)].z.data_ptr<float>();
+        fuse_add(zs, p, rows, C, W.fuse, P.fuse_in, P.fuse_a, P.fuse_b, alpha, x);
       }
       float* a = P.a.data_ptr<float>();
       layer_norm(x, W.ln1.g, W.ln1.b, a, rows, C);
