@@ -15,20 +15,29 @@ namespace bipo_train {
 
 using bipo::Error;
 
+// torch's own save_to(path) and save_to(ostream) abort the process on a full disk: the zip
+// writer finds the short write in its destructor, where the c10::Error it throws ends in
+// std::terminate (and leaves a partial temporary file). So the archive goes through a writer
+// function that always reports the whole buffer as written, into an AtomicFile whose commit()
+// finds the failed write, removes the temporary file and throws.
 void save_state_archive(torch::serialize::OutputArchive& ar, const std::string& path) {
-  const std::string tmp = path + ".tmp";
+  motion::AtomicFile f(path);
+  std::ostream& out = f.stream();
   try {
-    ar.save_to(tmp);
+    ar.save_to([&out](const void* data, size_t n) -> size_t {
+      if (out) out.write(static_cast<const char*>(data), static_cast<std::streamsize>(n));
+      return n;
+    });
   } catch (const std::exception& e) {
-    std::error_code ec;
-    fs::remove(tmp, ec);
     std::string why = e.what();
     why = why.substr(0, why.find('\n'));  // c10 errors carry a backtrace
-    throw Error(fmt::format("'{}': writing the training state failed (disk full?): {}", path, why));
+    throw Error(fmt::format("'{}': writing the training state failed: {}", path, why));
   }
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) throw Error(fmt::format("'{}': cannot rename the training state into place: {}", path, ec.message()));
+  try {
+    f.commit();
+  } catch (const std::exception& e) {
+    throw Error(fmt::format("'{}': writing the training state failed (disk full?)", path));
+  }
 }
 
 void keep_previous_checkpoint(const std::string& last, const std::string& prev) {

@@ -133,3 +133,76 @@ if(TARGET motion-train-bipo AND TARGET motion-train-vq AND TARGET motion-generat
   grep -F -e "--resume: '$TMP/e/last.safetensors' is at iteration 3 but '$TMP/e/last.state' at iteration 2" $TMP/err
 ]=])
 endif()
+
+# A full disk under a trainer's run folder (docs/apps.md "Faults"): tmpfs of 1/8 .. 7/8 of what
+# the uninterrupted run leaves (tests/apps/full_disk.sh). Each time the trainer stops with one
+# line that names a file of the run and says "disk full?", a non-zero exit and no temporary file
+# (only the run's own files stay, whole), and what it left resumes on a real disk (--resume, or a
+# start again where no state was written) to the uninterrupted run's bytes. $TMP/train.sh RUN
+# [ARGS] trains into RUN. (Before the fix, torch's archive writer aborted the process on a full
+# disk, leaving last.state.tmp.)
+set(FULL_RUNS [=[
+  export OPENBLAS_NUM_THREADS=1
+  full_runs() {
+    sh $TMP/train.sh $TMP/ref
+    total=$(du -sk $TMP/ref | cut -f1)
+    for k in 1 2 3 4 5 6 7
+    do
+      size=$((total * k / 8 + 8))k
+      rm -rf $TMP/saved
+      out=$(FULL_ALLOW="$KEEP" sh $BIPO_SOURCE_DIR/tests/apps/full_disk.sh $size $TMP/full "disk full?" sh -c "sh $TMP/train.sh $TMP/full/run
+        rc=\$?
+        cp -r $TMP/full/run $TMP/saved 2>/dev/null
+        exit \$rc") || { echo "$out"
+        exit 1
+      }
+      echo "$out" | grep -qF "'$TMP/full/run/" || { echo "FAIL: the message names no file of the run: $out"
+        exit 1
+      }
+      echo "tmpfs $size of ${total}k: $(echo "$out" | head -1) (left: $(ls $TMP/saved 2>/dev/null | tr '\n' ' '))"
+      mkdir -p $TMP/saved
+      if [ -f $TMP/saved/last.state ]
+      then
+        timeout 300 sh $TMP/train.sh $TMP/saved --resume
+      else
+        timeout 300 sh $TMP/train.sh $TMP/saved
+      fi
+      for f in $COMPARE
+      do
+        cmp $TMP/ref/$f $TMP/saved/$f
+      done
+    done
+    echo "every full disk: one line, no temporary file, and the resumed run equals the uninterrupted one"
+  }
+]=])
+
+if(TARGET motion-train-vq AND TARGET motion-synth)
+  set(_script [=[
+  need motion-synth motion-train-vq
+  motion-synth --small -q --no-pack -o $TMP/d
+  cat >$TMP/train.sh <<EOF
+run=\$1
+shift
+exec motion-train-vq $TMP/d --root-width 8 --width 8 --codes 16 --depth 1 --batch 2 --window 32 --warmup 2 --iters 10 --eval-every 1 --val-clips 1 --val-split test --seed 1 --threads 1 --log-level error -o \$run "\$@"
+EOF
+  KEEP='run|run/(log\.csv|loss\.png|last\.tok|last\.prev\.tok|best\.tok|last\.state)'
+  COMPARE='last.tok best.tok log.csv'
+  full_runs
+]=])
+  bipo_app_test(faults/full_disk_train_vq COMMAND ${CASE} ok "${FULL_RUNS}${_script}")
+  set_tests_properties(app/faults/full_disk_train_vq PROPERTIES TIMEOUT 300)
+endif()
+
+if(TARGET motion-train-bipo AND TARGET motion-train-vq)
+  bipo_tiny_test(faults/full_disk_train_bipo ok "${FULL_RUNS}" [=[
+  cat >$TMP/train.sh <<EOF
+run=\$1
+shift
+exec motion-train-bipo $TINY/train.bipo --val $TINY/train.bipo --val-items 4 --batch 4 --embed-dim 16 --layers 1 --heads 2 --iters 8 --save-every 1 --threads 1 --seed 3 --cache-dir $TMP/cache --log-level error -o \$run/out.safetensors --run \$run "\$@"
+EOF
+  KEEP='run|run/(log\.csv|loss\.png|last\.safetensors|last\.prev\.safetensors|best\.safetensors|last\.state|out\.safetensors)'
+  COMPARE='last.safetensors best.safetensors log.csv out.safetensors'
+  full_runs
+]=])
+  set_tests_properties(app/faults/full_disk_train_bipo PROPERTIES TIMEOUT 300)
+endif()

@@ -8,8 +8,10 @@
 #include <cctype>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <set>
+#include <type_traits>
 
 #include "motion/core/error.h"
 #include "motion/io/npy.h"
@@ -62,9 +64,21 @@ struct Ctx {
   }
 };
 
-Handle string_type() {
+// Version 1 stored strings as HDF5 variable-length strings. Reading those goes through libhdf5's
+// global heap, where libhdf5 1.10 crashes, hangs or allocates gigabytes on corrupt files
+// (fuzz/README.md), so version 2 stores none: a list of strings is one uint8 dataset of the
+// strings, each followed by a NUL byte, and a string attribute is a fixed-length string.
+Handle vlen_string_type() {
   Handle t(H5Tcopy(H5T_C_S1), H5Tclose);
   H5Tset_size(t, H5T_VARIABLE);
+  H5Tset_cset(t, H5T_CSET_UTF8);
+  return t;
+}
+
+Handle fixed_string_type(size_t size) {
+  Handle t(H5Tcopy(H5T_C_S1), H5Tclose);
+  H5Tset_size(t, std::max<size_t>(size, 1));
+  H5Tset_strpad(t, H5T_STR_NULLPAD);
   H5Tset_cset(t, H5T_CSET_UTF8);
   return t;
 }
@@ -82,10 +96,15 @@ void write_array(const Ctx& c, hid_t file, const char* name, hid_t type, const s
 }
 
 void write_strings(const Ctx& c, hid_t file, const char* name, const std::vector<std::string>& s) {
-  std::vector<const char*> p;
-  for (const auto& x : s) p.push_back(x.c_str());
-  Handle t = string_type();
-  write_array(c, file, name, t, {s.size()}, p.data());
+  std::vector<uint8_t> bytes;
+  for (const auto& x : s) {
+    if (x.find('\0') != std::string::npos)
+      throw Error(fmt::format("'{}': /{}: the string '{}' holds a NUL byte, which a pack cannot store",
+                              c.path, name, x.substr(0, x.find('\0'))));
+    bytes.insert(bytes.end(), x.begin(), x.end());
+    bytes.push_back(0);
+  }
+  write_array(c, file, name, H5T_NATIVE_UINT8, {bytes.size()}, bytes.data());
 }
 
 void write_attr(const Ctx& c, hid_t obj, const char* name, hid_t type, const void* value) {
@@ -97,9 +116,10 @@ void write_attr(const Ctx& c, hid_t obj, const char* name, hid_t type, const voi
 }
 
 void write_attr_string(const Ctx& c, hid_t obj, const char* name, const std::string& v) {
-  Handle t = string_type();
-  const char* p = v.c_str();
-  write_attr(c, obj, name, t, &p);
+  Handle t = fixed_string_type(v.size());
+  std::string padded = v;
+  padded.resize(std::max<size_t>(v.size(), 1), '\0');
+  write_attr(c, obj, name, t, padded.data());
 }
 
 // ---- reading ----
@@ -136,10 +156,38 @@ void check_storage(const Ctx& c, hid_t ds, const char* name, uint64_t n, size_t 
                             stored));
 }
 
+const char* class_name(H5T_class_t k) {
+  switch (k) {
+    case H5T_INTEGER: return "integer";
+    case H5T_FLOAT: return "float";
+    case H5T_STRING: return "string";
+    case H5T_COMPOUND: return "compound";
+    case H5T_ARRAY: return "array";
+    case H5T_VLEN: return "variable-length";
+    case H5T_ENUM: return "enum";
+    case H5T_REFERENCE: return "reference";
+    case H5T_OPAQUE: return "opaque";
+    case H5T_BITFIELD: return "bitfield";
+    case H5T_TIME: return "time";
+    default: return "unknown";
+  }
+}
+
+// Refuses a dataset whose element type is not of class `want` before anything reads it, so that
+// no data goes through libhdf5's type conversions between unrelated classes.
+void expect_class(const Ctx& c, hid_t ds, const char* name, H5T_class_t want) {
+  Handle t(c.check_id(H5Dget_type(ds), fmt::format("reading the type of /{}", name)), H5Tclose);
+  const H5T_class_t got = H5Tget_class(t);
+  if (got != want)
+    throw Error(fmt::format("'{}': /{} holds {} data, expected {}", c.path, name, class_name(got),
+                            class_name(want)));
+}
+
 template <typename T>
 std::vector<T> read_numeric(const Ctx& c, hid_t file, const char* name, hid_t mem_type, int ndim,
                             std::vector<hsize_t>* dims_out = nullptr) {
   Handle ds = open_dataset(c, file, name);
+  expect_class(c, ds, name, std::is_floating_point_v<T> ? H5T_FLOAT : H5T_INTEGER);
   const auto dims = dims_of(c, ds, name);
   if (static_cast<int>(dims.size()) != ndim)
     throw Error(fmt::format("'{}': /{}: expected {} dimension(s), got {}", c.path, name, ndim, dims.size()));
@@ -152,12 +200,35 @@ std::vector<T> read_numeric(const Ctx& c, hid_t file, const char* name, hid_t me
   return out;
 }
 
+// Version 2: the strings, each followed by a NUL byte, in one uint8 dataset.
 std::vector<std::string> read_strings(const Ctx& c, hid_t file, const char* name) {
+  const auto bytes = read_numeric<uint8_t>(c, file, name, H5T_NATIVE_UINT8, 1);
+  if (!bytes.empty() && bytes.back() != 0)
+    throw Error(fmt::format("'{}': /{}: the string list does not end with a NUL byte ({} bytes)", c.path,
+                            name, bytes.size()));
+  std::vector<std::string> out;
+  for (size_t b = 0; b < bytes.size();) {
+    size_t e = b;
+    while (bytes[e] != 0) ++e;
+    out.emplace_back(reinterpret_cast<const char*>(bytes.data()) + b, e - b);
+    b = e + 1;
+  }
+  return out;
+}
+
+// Version 1: variable-length strings (through libhdf5's global heap; see vlen_string_type).
+std::vector<std::string> read_vlen_strings(const Ctx& c, hid_t file, const char* name) {
   Handle ds = open_dataset(c, file, name);
+  {
+    Handle ft(c.check_id(H5Dget_type(ds), fmt::format("reading the type of /{}", name)), H5Tclose);
+    if (H5Tget_class(ft) != H5T_STRING || H5Tis_variable_str(ft) <= 0)
+      throw Error(fmt::format("'{}': /{} holds {} data, expected variable-length strings (pack version 1)",
+                              c.path, name, class_name(H5Tget_class(ft))));
+  }
   const auto dims = dims_of(c, ds, name);
   if (dims.size() != 1) throw Error(fmt::format("'{}': /{}: expected a list of strings", c.path, name));
   check_storage(c, ds, name, dims[0], sizeof(char*), dims);  // the file holds 16-byte heap ids
-  Handle t = string_type();
+  Handle t = vlen_string_type();
   std::vector<char*> p(dims[0], nullptr);
   std::vector<std::string> out;
   if (p.empty()) return out;
@@ -170,25 +241,63 @@ std::vector<std::string> read_strings(const Ctx& c, hid_t file, const char* name
 
 bool has_attr(hid_t obj, const char* name) { return H5Aexists(obj, name) > 0; }
 
-std::string read_attr_string(const Ctx& c, hid_t obj, const char* name) {
+// Opens attribute `name`, which must hold exactly one element.
+Handle open_attr(const Ctx& c, hid_t obj, const char* name) {
   if (!has_attr(obj, name)) throw Error(fmt::format("'{}': not a dataset pack: no '{}' attribute", c.path, name));
   Handle a(c.check_id(H5Aopen(obj, name, H5P_DEFAULT), fmt::format("opening attribute {}", name)), H5Aclose);
-  Handle ft(H5Aget_type(a), H5Tclose);
-  if (H5Tget_class(ft) != H5T_STRING || H5Tis_variable_str(ft) <= 0)
+  Handle space(c.check_id(H5Aget_space(a), fmt::format("reading the shape of attribute {}", name)), H5Sclose);
+  const hssize_t n = H5Sget_simple_extent_npoints(space);
+  if (n != 1)
+    throw Error(fmt::format("'{}': attribute '{}' holds {} values, expected 1", c.path, name, n));
+  return a;
+}
+
+bool attr_is_vlen_string(const Ctx& c, hid_t obj, const char* name) {
+  Handle a = open_attr(c, obj, name);
+  Handle ft(c.check_id(H5Aget_type(a), fmt::format("reading the type of attribute {}", name)), H5Tclose);
+  return H5Tget_class(ft) == H5T_STRING && H5Tis_variable_str(ft) > 0;
+}
+
+// A fixed-length string attribute (version 2), or with `allow_vlen` a variable-length one.
+std::string read_attr_string(const Ctx& c, hid_t obj, const char* name, bool allow_vlen) {
+  Handle a = open_attr(c, obj, name);
+  Handle ft(c.check_id(H5Aget_type(a), fmt::format("reading the type of attribute {}", name)), H5Tclose);
+  if (H5Tget_class(ft) != H5T_STRING)
     throw Error(fmt::format("'{}': attribute '{}' is not a string", c.path, name));
-  Handle t = string_type();
-  char* p = nullptr;
-  c.check(H5Aread(a, t, &p), fmt::format("reading attribute {}", name));
-  std::string s = p ? p : "";
-  Handle space(H5Aget_space(a), H5Sclose);
-  H5Dvlen_reclaim(t, space, H5P_DEFAULT, &p);
+  if (H5Tis_variable_str(ft) > 0) {
+    if (!allow_vlen)
+      throw Error(fmt::format("'{}': attribute '{}' is a variable-length string, which only pack version 1 "
+                              "stores", c.path, name));
+    Handle t = vlen_string_type();
+    char* p = nullptr;
+    c.check(H5Aread(a, t, &p), fmt::format("reading attribute {}", name));
+    std::string s = p ? p : "";
+    Handle space(H5Aget_space(a), H5Sclose);
+    H5Dvlen_reclaim(t, space, H5P_DEFAULT, &p);
+    return s;
+  }
+  const size_t size = H5Tget_size(ft);
+  const hsize_t stored = H5Aget_storage_size(a);
+  if (size == 0 || size > stored)
+    throw Error(fmt::format("'{}': attribute '{}': a string of {} bytes, the file stores {} for it", c.path,
+                            name, size, stored));
+  Handle t = fixed_string_type(size);
+  std::string s(size, '\0');
+  c.check(H5Aread(a, t, s.data()), fmt::format("reading attribute {}", name));
+  s.resize(std::strlen(s.c_str()));
   return s;
 }
 
 template <typename T>
 T read_attr_num(const Ctx& c, hid_t obj, const char* name, hid_t mem_type) {
-  if (!has_attr(obj, name)) throw Error(fmt::format("'{}': not a dataset pack: no '{}' attribute", c.path, name));
-  Handle a(c.check_id(H5Aopen(obj, name, H5P_DEFAULT), fmt::format("opening attribute {}", name)), H5Aclose);
+  Handle a = open_attr(c, obj, name);
+  {
+    Handle ft(c.check_id(H5Aget_type(a), fmt::format("reading the type of attribute {}", name)), H5Tclose);
+    const H5T_class_t k = H5Tget_class(ft);
+    if (k != H5T_INTEGER && k != H5T_FLOAT)
+      throw Error(fmt::format("'{}': attribute '{}' holds {} data, expected a number", c.path, name,
+                              class_name(k)));
+  }
   T v{};
   c.check(H5Aread(a, mem_type, &v), fmt::format("reading attribute {}", name));
   return v;
@@ -308,22 +417,33 @@ DatasetPack read_pack(const std::string& path) {
     throw Error(fmt::format("'{}': not an HDF5 file", path));
   }
   Handle file(c.check_id(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), "opening the file"), H5Fclose);
-  if (read_attr_string(c, file, "magic") != kPackMagic)
+  // Only a version 1 pack stores variable-length strings, and only then does the reader read one.
+  const bool vlen_magic = attr_is_vlen_string(c, file, "magic");
+  if (!vlen_magic && read_attr_string(c, file, "magic", false) != kPackMagic)
     throw Error(fmt::format("'{}': not a dataset pack (wrong magic attribute)", path));
   const int version = read_attr_num<int>(c, file, "version", H5T_NATIVE_INT);
   if (version < 1 || version > kPackVersion)
     throw Error(fmt::format("'{}': Unsupported dataset pack version {}.", path, version));
+  const bool v1 = version == 1;
+  if (vlen_magic != v1)
+    throw Error(fmt::format("'{}': a version {} pack whose magic attribute is {} string", path, version,
+                            vlen_magic ? "a variable-length" : "a fixed-length"));
+  if (v1 && read_attr_string(c, file, "magic", true) != kPackMagic)
+    throw Error(fmt::format("'{}': not a dataset pack (wrong magic attribute)", path));
+  const auto strings = [&](const char* name) {
+    return v1 ? read_vlen_strings(c, file, name) : read_strings(c, file, name);
+  };
   DatasetPack p;
-  p.source = read_attr_string(c, file, "source");
+  p.source = read_attr_string(c, file, "source", v1);
   p.fps = read_attr_num<double>(c, file, "fps", H5T_NATIVE_DOUBLE);
   std::vector<hsize_t> fdims;
   p.features.data = read_numeric<float>(c, file, "features", H5T_NATIVE_FLOAT, 2, &fdims);
   p.features.shape = {static_cast<int64_t>(fdims[0]), static_cast<int64_t>(fdims[1])};
   p.offsets = read_numeric<int64_t>(c, file, "offsets", H5T_NATIVE_INT64, 1);
-  p.names = read_strings(c, file, "names");
-  p.splits = read_strings(c, file, "split");
+  p.names = strings("names");
+  p.splits = strings("split");
   const auto cap_off = read_numeric<int64_t>(c, file, "caption_offsets", H5T_NATIVE_INT64, 1);
-  const auto caps = read_strings(c, file, "captions");
+  const auto caps = strings("captions");
   const size_t n = p.names.size();
   // Validate the index structure so that clip(i) can never read out of bounds.
   if (p.offsets.size() != n + 1 || p.splits.size() != n || cap_off.size() != n + 1)

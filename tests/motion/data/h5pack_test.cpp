@@ -88,8 +88,9 @@ TEST_CASE("dataset pack rejects unknown versions and other files", "[h5pack][ver
   const std::string root = make_dataset("h5pack_bad");
   const std::string path = root + "/pack.h5";
   write_pack(Dataset(root), path);
-  set_version_attr(path, 2);
-  CHECK_THROWS_WITH(read_pack(path), "'" + path + "': Unsupported dataset pack version 2.");
+  set_version_attr(path, kPackVersion + 1);
+  CHECK_THROWS_WITH(read_pack(path),
+                    "'" + path + "': Unsupported dataset pack version " + std::to_string(kPackVersion + 1) + ".");
   CHECK_THROWS_WITH(read_pack(root + "/nope.h5"), "'" + root + "/nope.h5': no such file");
   CHECK_THROWS_WITH(read_pack(root + "/train.txt"), "'" + root + "/train.txt': not an HDF5 file");
 }
@@ -120,12 +121,160 @@ TEST_CASE("dataset pack refuses a shape larger than the data the file stores", "
   CHECK_THROWS_WITH(read_pack(path), "'" + path + "': /features of shape [1099511627776, 5] "
                                      "needs 21990232555520 bytes, the file stores 0 for it");
   write_pack(Dataset(root), path);
-  hid_t str = H5Tcopy(H5T_C_S1);
-  H5Tset_size(str, H5T_VARIABLE);
-  replace_with_unwritten(path, "names", str, {hsize_t{1} << 40});
-  H5Tclose(str);
+  replace_with_unwritten(path, "names", H5T_NATIVE_UINT8, {hsize_t{1} << 40});
   CHECK_THROWS_WITH(read_pack(path), Contains("/names of shape [1099511627776] needs") &&
                                          Contains("the file stores 0 for it"));
+  // The same in a version 1 pack, whose names are variable-length strings.
+  const std::string v1 = root + "/v1.h5";
+  std::filesystem::copy_file(bipo_test::source_dir() + "/tests/data/versioning/dataset_pack_v1.h5", v1);
+  hid_t str = H5Tcopy(H5T_C_S1);
+  H5Tset_size(str, H5T_VARIABLE);
+  replace_with_unwritten(v1, "names", str, {hsize_t{1} << 40});
+  H5Tclose(str);
+  CHECK_THROWS_WITH(read_pack(v1), Contains("/names of shape [1099511627776] needs") &&
+                                       Contains("the file stores 0 for it"));
+}
+
+namespace {
+// Every attribute of `obj` and of every dataset under it whose type is a variable-length string.
+std::vector<std::string> vlen_strings_in(hid_t file) {
+  std::vector<std::string> found;
+  const auto check_type = [&](hid_t t, const std::string& what) {
+    if (H5Tget_class(t) == H5T_STRING && H5Tis_variable_str(t) > 0) found.push_back(what);
+  };
+  const auto check_attrs = [&](hid_t obj, const std::string& where) {
+    H5O_info_t info;
+    H5Oget_info2(obj, &info, H5O_INFO_NUM_ATTRS);
+    for (hsize_t i = 0; i < info.num_attrs; ++i) {
+      const hid_t a = H5Aopen_by_idx(obj, ".", H5_INDEX_NAME, H5_ITER_INC, i, H5P_DEFAULT, H5P_DEFAULT);
+      char name[256] = {};
+      H5Aget_name(a, sizeof name, name);
+      const hid_t t = H5Aget_type(a);
+      check_type(t, where + "@" + name);
+      H5Tclose(t);
+      H5Aclose(a);
+    }
+  };
+  check_attrs(file, "/");
+  H5G_info_t g;
+  H5Gget_info(file, &g);
+  for (hsize_t i = 0; i < g.nlinks; ++i) {
+    char name[256] = {};
+    H5Lget_name_by_idx(file, ".", H5_INDEX_NAME, H5_ITER_INC, i, name, sizeof name, H5P_DEFAULT);
+    const hid_t ds = H5Dopen2(file, name, H5P_DEFAULT);
+    const hid_t t = H5Dget_type(ds);
+    check_type(t, std::string("/") + name);
+    check_attrs(ds, std::string("/") + name);
+    H5Tclose(t);
+    H5Dclose(ds);
+  }
+  return found;
+}
+
+void replace_attr_with_vlen(const std::string& path, const char* name, const char* value) {
+  const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+  REQUIRE(f >= 0);
+  REQUIRE(H5Adelete(f, name) >= 0);
+  const hid_t str = H5Tcopy(H5T_C_S1);
+  H5Tset_size(str, H5T_VARIABLE);
+  const hid_t space = H5Screate(H5S_SCALAR);
+  const hid_t a = H5Acreate2(f, name, str, space, H5P_DEFAULT, H5P_DEFAULT);
+  REQUIRE(a >= 0);
+  H5Awrite(a, str, &value);
+  H5Aclose(a);
+  H5Sclose(space);
+  H5Tclose(str);
+  H5Fclose(f);
+}
+}  // namespace
+
+// libhdf5 1.10 crashes on corrupt variable-length strings (fuzz/README.md), so the current
+// version stores none, and the reader reads one only in a version 1 pack.
+TEST_CASE("dataset pack stores no variable-length strings and reads them only in version 1",
+          "[h5pack][versioning][fuzz]") {
+  const std::string root = make_dataset("h5pack_novlen");
+  const std::string path = root + "/pack.h5";
+  write_pack(Dataset(root), path);
+  {
+    const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+    REQUIRE(f >= 0);
+    CHECK(vlen_strings_in(f).empty());
+    H5Fclose(f);
+  }
+  {  // the version 1 file is the opposite, which is what makes the check above able to fail
+    const hid_t f = H5Fopen((bipo_test::source_dir() + "/tests/data/versioning/dataset_pack_v1.h5").c_str(),
+                            H5F_ACC_RDONLY, H5P_DEFAULT);
+    REQUIRE(f >= 0);
+    CHECK(vlen_strings_in(f).size() == 5);  // @magic, @source, /names, /split, /captions
+    H5Fclose(f);
+  }
+  // A current pack whose magic is a variable-length string is refused before it is read.
+  replace_attr_with_vlen(path, "magic", "bipo-motion dataset pack");
+  CHECK_THROWS_WITH(read_pack(path), "'" + path + "': a version " + std::to_string(kPackVersion) +
+                                         " pack whose magic attribute is a variable-length string");
+  // ... and so is one whose source is.
+  write_pack(Dataset(root), path);
+  replace_attr_with_vlen(path, "source", "x");
+  CHECK_THROWS_WITH(read_pack(path), "'" + path + "': attribute 'source' is a variable-length string, "
+                                     "which only pack version 1 stores");
+  // A version 2 string list that is variable-length strings, or floats, is refused by type.
+  write_pack(Dataset(root), path);
+  hid_t str = H5Tcopy(H5T_C_S1);
+  H5Tset_size(str, H5T_VARIABLE);
+  replace_with_unwritten(path, "split", str, {3});
+  H5Tclose(str);
+  CHECK_THROWS_WITH(read_pack(path), "'" + path + "': /split holds string data, expected integer");
+  write_pack(Dataset(root), path);
+  replace_with_unwritten(path, "offsets", H5T_NATIVE_FLOAT, {4});
+  CHECK_THROWS_WITH(read_pack(path), "'" + path + "': /offsets holds float data, expected integer");
+  // A version 1 pack relabelled as the current version is refused (its magic is variable-length).
+  const std::string v1 = root + "/v1.h5";
+  std::filesystem::copy_file(bipo_test::source_dir() + "/tests/data/versioning/dataset_pack_v1.h5", v1,
+                             std::filesystem::copy_options::overwrite_existing);
+  set_version_attr(v1, kPackVersion);
+  CHECK_THROWS_WITH(read_pack(v1), Contains("pack whose magic attribute is a variable-length string"));
+}
+
+TEST_CASE("dataset pack refuses a string list without its last NUL and a vector attribute", "[h5pack][fuzz]") {
+  const std::string root = make_dataset("h5pack_nul");
+  const std::string path = root + "/pack.h5";
+  write_pack(Dataset(root), path);
+  {
+    const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+    REQUIRE(f >= 0);
+    REQUIRE(H5Ldelete(f, "names", H5P_DEFAULT) >= 0);
+    const uint8_t bytes[] = {'a', 0, 'b', 0, 'c'};
+    const hsize_t n = sizeof bytes;
+    const hid_t space = H5Screate_simple(1, &n, nullptr);
+    const hid_t ds = H5Dcreate2(f, "names", H5T_NATIVE_UINT8, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+    H5Dwrite(ds, H5T_NATIVE_UINT8, H5S_ALL, H5S_ALL, H5P_DEFAULT, bytes);
+    H5Dclose(ds);
+    H5Sclose(space);
+    // "version" as 1000 ints: reading it into one int would overrun the stack.
+    REQUIRE(H5Adelete(f, "fps") >= 0);
+    const hsize_t k = 1000;
+    const hid_t vs = H5Screate_simple(1, &k, nullptr);
+    const std::vector<double> v(k, 20.0);
+    const hid_t a = H5Acreate2(f, "fps", H5T_NATIVE_DOUBLE, vs, H5P_DEFAULT, H5P_DEFAULT);
+    H5Awrite(a, H5T_NATIVE_DOUBLE, v.data());
+    H5Aclose(a);
+    H5Sclose(vs);
+    H5Fclose(f);
+  }
+  CHECK_THROWS_WITH(read_pack(path), "'" + path + "': attribute 'fps' holds 1000 values, expected 1");
+  {
+    const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+    REQUIRE(H5Adelete(f, "fps") >= 0);
+    const double fps = 20;
+    const hid_t s1 = H5Screate(H5S_SCALAR);
+    const hid_t a = H5Acreate2(f, "fps", H5T_NATIVE_DOUBLE, s1, H5P_DEFAULT, H5P_DEFAULT);
+    H5Awrite(a, H5T_NATIVE_DOUBLE, &fps);
+    H5Aclose(a);
+    H5Sclose(s1);
+    H5Fclose(f);
+  }
+  CHECK_THROWS_WITH(read_pack(path),
+                    "'" + path + "': /names: the string list does not end with a NUL byte (5 bytes)");
 }
 
 TEST_CASE("dataset pack leaves no file on a bad clip", "[h5pack]") {
@@ -148,9 +297,21 @@ TEST_CASE("dataset pack version 1 file stays readable", "[h5pack][versioning]") 
   CHECK(p.captions[0][1].text == "turns");
 }
 
+TEST_CASE("dataset pack version 2 file stays readable", "[h5pack][versioning]") {
+  const auto p = read_pack(bipo_test::source_dir() + "/tests/data/versioning/dataset_pack_v2.h5");
+  CHECK(p.names == std::vector<std::string>{"000001", "000002", "M000001"});
+  CHECK(p.splits == std::vector<std::string>{"train", "test", "train"});
+  CHECK(p.offsets == std::vector<int64_t>{0, 2, 5, 9});
+  CHECK(p.clip(2).data[3] == 20.75f);
+  CHECK(p.captions[0][1].text == "turns");
+  CHECK(p.mean.data == std::vector<float>{1, 2, 3, 4, 5});
+}
+
+// Writes the current version's file; dataset_pack_v1.h5 was written by the version 1 writer.
 TEST_CASE("generate dataset pack version files", "[.generate]") {
   const std::string root = make_dataset("h5pack_gen");
-  write_pack(Dataset(root), bipo_test::source_dir() + "/tests/data/versioning/dataset_pack_v1.h5");
+  write_pack(Dataset(root), bipo_test::source_dir() + "/tests/data/versioning/dataset_pack_v" +
+                                std::to_string(kPackVersion) + ".h5");
 }
 
 TEST_CASE("dataset pack of the HumanML3D samples", "[h5pack][data]") {

@@ -1,17 +1,26 @@
 // An HDF5 pack of a whole HumanML3D-layout dataset: every clip's features concatenated in one
 // [R, D] float32 dataset plus offsets, so that a training loop reads the dataset in one call.
 //
-// File layout (version 1; a string attribute "magic" = "bipo-motion dataset pack" and an int
+// File layout (version 2; a string attribute "magic" = "bipo-motion dataset pack" and an int
 // attribute "version" on the root group):
 //   /features         float32 [R, D]   clip i is rows offsets[i] .. offsets[i+1]
 //   /offsets          int64   [n + 1]
 //   /lengths          int64   [n]      offsets[i+1] - offsets[i]
-//   /names            string  [n]      clip ids
-//   /split            string  [n]      "train", "val", "test" or "" (from the split files)
+//   /names            strings [n]      clip ids
+//   /split            strings [n]      "train", "val", "test" or "" (from the split files)
 //   /caption_offsets  int64   [n + 1]  clip i's captions are caption_offsets[i] .. [i+1]
-//   /captions         string  [m]      texts/ lines, "caption#tokens#start#end"
+//   /captions         strings [m]      texts/ lines, "caption#tokens#start#end"
 //   /mean, /std       float32 [D]      only when the dataset has Mean.npy and Std.npy
 // Root attributes also hold "fps" (double), "feature_dim" (int) and "source" (string).
+// A list of strings is one uint8 dataset: the UTF-8 bytes of each string followed by a NUL byte.
+// String attributes are fixed-length, NUL-padded strings. No part of a version 2 pack is an HDF5
+// variable-length string: reading those goes through libhdf5's global heap, which libhdf5 1.10
+// does not check on corrupt files (fuzz/README.md).
+//
+// Version 1 (still read) had the same datasets, but its string lists and string attributes were
+// variable-length strings. The reader reads a variable-length string only in a version 1 pack, so
+// a version 1 pack from an untrusted source is only as safe as libhdf5; rewrite it with
+// motion-pack.
 #pragma once
 
 #include <cstdint>
@@ -23,7 +32,7 @@
 
 namespace motion {
 
-constexpr int kPackVersion = 1;
+constexpr int kPackVersion = 2;
 
 struct DatasetPack {
   std::string source;                          // the dataset folder it was packed from
