@@ -92,12 +92,20 @@ std::vector<torch::Generator> sampling_streams(const SampleOptions& opts, int64_
 namespace {
 
 // logits [B * 6, 513] -> [B * 6]: one stream for all rows, or batch row b's 6 parts from gens[b].
+// Samples the 6 tokens of each row. With one stream per row, a row that `active` marks false
+// (none of its parts is sampled at this position) draws nothing and gets the argmax, so that
+// what a row's stream gives does not depend on the other rows of its batch (their masks).
 torch::Tensor sample_rows(const torch::Tensor& logits, const SampleOptions& opts, std::vector<torch::Generator>& gens,
-                          bool ban_end) {
+                          bool ban_end, const std::vector<char>* active = nullptr) {
   if (gens.size() == 1 || opts.greedy) return sample_tokens(logits, opts, gens[0], ban_end);
   std::vector<torch::Tensor> out;
-  for (size_t b = 0; b < gens.size(); ++b)
-    out.push_back(sample_tokens(logits.narrow(0, static_cast<int64_t>(b) * kNumParts, kNumParts), opts, gens[b], ban_end));
+  for (size_t b = 0; b < gens.size(); ++b) {
+    const auto rows = logits.narrow(0, static_cast<int64_t>(b) * kNumParts, kNumParts);
+    if (active && !(*active)[b])
+      out.push_back(rows.argmax(-1));
+    else
+      out.push_back(sample_tokens(rows, opts, gens[b], ban_end));
+  }
   return torch::cat(out);
 }
 
@@ -218,6 +226,9 @@ torch::Tensor fill_masked(BipoTransformer& model, const torch::Tensor& clip, con
   if (opts.refine_passes > 0) return fill_in_passes(model, clip, work, f, opts, gens, ban_end);
   const auto any = f.any(1).any(0);  // [T]
   auto any_acc = any.accessor<bool, 1>();
+  const auto row_any = f.any(1);  // [B, T]: does row b sample anything at position n
+  auto row_acc = row_any.accessor<bool, 2>();
+  std::vector<char> active(static_cast<size_t>(B));
   ForwardOptions fo;
   for (int64_t n = 0; n < T; ++n) {
     if (!any_acc[n]) continue;
@@ -226,7 +237,8 @@ torch::Tensor fill_masked(BipoTransformer& model, const torch::Tensor& clip, con
     std::vector<torch::Tensor> rows;
     for (auto& o : out) rows.push_back(o.squeeze(1));
     auto logits = stack_logits(rows).view({B * kNumParts, kNumClasses});
-    auto next = sample_rows(logits, opts, gens, ban_end).view({B, kNumParts});
+    for (int64_t b = 0; b < B; ++b) active[static_cast<size_t>(b)] = row_acc[b][n];
+    auto next = sample_rows(logits, opts, gens, ban_end, &active).view({B, kNumParts});
     auto col = work.select(2, n);
     col.copy_(torch::where(f.select(2, n), next, col));
   }

@@ -24,6 +24,26 @@ bipo_app_test(determinism/threads COMMAND ${CASE} ok [=[
   cmp $TMP/edit1.bipo $TMP/edit2.bipo
 ]=])
 
+# --batch does not change the bytes (each record samples from its own streams, and a
+# record draws only at the positions that it fills itself, not at those that another record of
+# its batch fills). Before the fix, 16 clips edited with --batch 5 and --batch 16 differed from
+# record 5 on. Generation batches the same way.
+bipo_app_test(determinism/batch COMMAND ${CASE} ok [=[
+  need motion-synth motion-edit motion-generate
+  export OPENBLAS_NUM_THREADS=1
+  motion-synth --clips 16 -q --no-pack -o $TMP/d
+  for b in 16 5 1
+  do
+    motion-edit $TMP/d --inpaint --seed 1 --threads 1 --batch $b --as tokens -o $TMP/edit$b.bipo
+  done
+  cmp $TMP/edit16.bipo $TMP/edit5.bipo
+  cmp $TMP/edit16.bipo $TMP/edit1.bipo
+  printf 'a person walks\na person jumps\na person waves\na person runs\na person sits down\n' >$TMP/p.txt
+  motion-generate --text-file $TMP/p.txt --seed 2 --threads 1 --batch 5 -o $TMP/g5.bipo
+  motion-generate --text-file $TMP/p.txt --seed 2 --threads 1 --batch 2 -o $TMP/g2.bipo
+  cmp $TMP/g5.bipo $TMP/g2.bipo
+]=])
+
 # Training: 10 steps of each trainer, run twice with the same seed, input and --threads, give the
 # same bytes, and the same bytes again with OPENBLAS_NUM_THREADS=2: the trainers pin their BLAS
 # pool to their torch thread count (docs/apps.md "Determinism"). Another seed gives other bytes.
