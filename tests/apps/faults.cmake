@@ -226,9 +226,8 @@ bipo_app_test(faults/kill_edit_batch COMMAND ${CASE} ok [=[
   then
     test "$(cat $TMP/out.bipo)" = "not a stream"
   fi
-  # run again: the same bytes as the uninterrupted run. (Not yet with another --batch: in
-  # batches of 7 the output differs from batches of 32, although --help says it does not
-  # depend on it; see docs/apps.md.)
+  # run again: the same bytes as the uninterrupted run (with another --batch too:
+  # determinism/batch)
   timeout 300 "$@" --batch 32 -o $TMP/out.bipo
   cmp $TMP/ref.bipo $TMP/out.bipo
   # on stdout, the records before the kill are out whole: a byte prefix of the whole output
