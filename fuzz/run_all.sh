@@ -6,7 +6,8 @@
 # $FUZZ_OUT/<target>/ (crash-*, leak-*, oom-*, timeout-*).
 #
 # Usage: fuzz/run_all.sh [SECONDS] [TARGET...]      (default 60 s, every fuzz/*_fuzz.cpp)
-# Environment: BUILD (default build-fuzz), JOBS (ninja -j, default 1), FUZZ_OUT (default
+# Environment: RUNS (stop a target after that many executions, or at SECONDS, whichever comes
+# first; not for h5pack's fork mode), BUILD (default build-fuzz), JOBS (ninja -j, default 1), FUZZ_OUT (default
 # $BUILD/fuzz-runs), BIPO_TEST_DATA (default ../shared/data: its bvh/*.bvh, cut to two frames,
 # join the BVH seeds at run time; they are not committed).
 set -euo pipefail
@@ -68,13 +69,21 @@ for t in "${targets[@]}"; do
   args=(-max_total_time="$SECONDS_PER" -max_len="$(max_len "$t")" -print_final_stats=1
         -rss_limit_mb=2048 -timeout=10 -artifact_prefix="$OUT/$t/")
   [ -f "fuzz/corpus/$t.dict" ] && args+=(-dict="fuzz/corpus/$t.dict")
+  [ -n "${RUNS:-}" ] && [ "$t" != h5pack ] && args+=(-runs="$RUNS")
   # libhdf5 1.10.8 itself crashes and hangs on some corrupt files (fuzz/README.md): h5pack runs
   # in fork mode, which keeps each such input and goes on; afterwards every kept input is run
   # again and counts as ours (a crash) unless the faulting frame is inside libhdf5.
+  # Also, a C malloc that fails returns NULL as glibc's does (allocator_may_return_null; libhdf5
+  # asks for sizes read from the file and handles NULL), while a failing operator new of ours is
+  # still reported; and the allocations that libhdf5 keeps in its caches after a failed open,
+  # which do not come back when the input runs alone, are not reported as leaks
+  # (fuzz/lsan_hdf5.supp).
   fork=0
+  unset ASAN_OPTIONS LSAN_OPTIONS
   if [ "$t" = h5pack ]; then
     fork=1
     args+=(-fork=1 -ignore_crashes=1 -ignore_ooms=1 -ignore_timeouts=1 -timeout=3)
+    export ASAN_OPTIONS=allocator_may_return_null=1 LSAN_OPTIONS=suppressions=$(pwd)/fuzz/lsan_hdf5.supp
   fi
   log="$OUT/$t/fuzz.log"
   set +e
