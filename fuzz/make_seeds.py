@@ -299,7 +299,30 @@ def zip_seeds():
                 out("zip", n, f.read())
 
 
+# The config strings of the shipped tokenizer and model (their safetensors __metadata__), and the
+# official option names of both configurations (the parity config.json layout, written here).
+def model_config_seeds():
+    for name, f in [("tokenizer", "tokenizer.tok"), ("bipo", "bipo.safetensors")]:
+        with open(os.path.join(ROOT, "models", f), "rb") as fh:
+            n = struct.unpack("<Q", fh.read(8))[0]
+            meta = json.loads(fh.read(n)).get("__metadata__", {})
+        out("model_config", name + "_config.json", meta["config"].encode())
+    parts = {"Root": 7, "R_Leg": 50, "L_Leg": 50, "Backbone": 60, "R_Arm": 60, "L_Arm": 60}
+    width = {k: (64 if k == "Root" else 128) for k in parts}
+    official = {"parts_input_dim": parts, "parts_hidden_dim": width, "parts_code_dim": width,
+                "parts_output_dim": width, "parts_code_nb": {k: 512 for k in parts}, "down_t": 2,
+                "stride_t": 2, "depth": 3, "dilation_growth_rate": 3, "activation": "relu",
+                "norm": None, "quantizer": "ema_reset",
+                "trans": {"clip_dim": 512, "block_size": 51, "num_layers": 14, "n_head": 16,
+                          "drop_out_rate": 0.1, "fc_rate": 4, "use_fuse": True, "fuse_ver": "V1_3",
+                          "alpha": 1.0, "num_mlp_layers": 3,
+                          "parts_embed_dim": {k: 256 for k in parts},
+                          "parts_code_nb": {k: 512 for k in parts}}}
+    out("model_config", "official_config.json", json.dumps(official).encode())
+
+
 npz_seeds()
+model_config_seeds()
 glove_seeds()
 torch_seeds()
 safetensors_seeds()

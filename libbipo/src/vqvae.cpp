@@ -9,9 +9,6 @@ namespace {
 
 namespace nn = torch::nn;
 
-const std::vector<std::pair<std::string, int>> kT2MParts = {
-    {"Root", 7}, {"R_Leg", 50}, {"L_Leg", 50}, {"Backbone", 60}, {"R_Arm", 60}, {"L_Arm", 60}};
-
 nn::Conv1d conv(int in, int out, int k, int stride, int pad, int dil = 1) {
   return nn::Conv1d(nn::Conv1dOptions(in, out, k).stride(stride).padding(pad).dilation(dil));
 }
@@ -21,110 +18,6 @@ std::string shape_of(const torch::Tensor& t) {
 }
 
 }  // namespace
-
-VQConfig VQConfig::paper() { return uniform(64, 128, 512); }
-
-VQConfig VQConfig::uniform(int root_width, int width, int n_codes) {
-  VQConfig c;
-  for (const auto& [name, dim] : kT2MParts) {
-    const int w = name == "Root" ? root_width : width;
-    c.parts.push_back({name, dim, w, w, n_codes});
-  }
-  return c;
-}
-
-int VQConfig::total_input_dim() const {
-  int n = 0;
-  for (const auto& p : parts) n += p.input_dim;
-  return n;
-}
-
-void VQConfig::validate() const {
-  auto bad = [](const std::string& field, const std::string& value, const char* rule) {
-    throw Error(fmt::format("VQ config: {} = {}: {}", field, value, rule));
-  };
-  if (parts.empty()) bad("parts", "[]", "needs at least one part");
-  for (size_t i = 0; i < parts.size(); ++i) {
-    const auto& p = parts[i];
-    const std::string at = fmt::format("parts[{}] ('{}')", i, p.name);
-    if (p.name.empty()) bad(at + ".name", "\"\"", "must not be empty");
-    for (size_t j = 0; j < i; ++j)
-      if (parts[j].name == p.name) bad(at + ".name", p.name, "is used twice");
-    if (p.input_dim < 1) bad(at + ".input_dim", std::to_string(p.input_dim), "must be >= 1");
-    if (p.width < 1) bad(at + ".width", std::to_string(p.width), "must be >= 1");
-    if (p.code_dim < 1) bad(at + ".code_dim", std::to_string(p.code_dim), "must be >= 1");
-    if (p.n_codes < 2 || p.n_codes > 65536)
-      bad(at + ".n_codes", std::to_string(p.n_codes), "must be in 2..65536");
-  }
-  if (down_t < 0 || down_t > 8) bad("down_t", std::to_string(down_t), "must be in 0..8");
-  if (stride_t != 2)
-    bad("stride_t", std::to_string(stride_t), "must be 2 (the decoder up-samples by 2)");
-  if (depth < 1 || depth > 16) bad("depth", std::to_string(depth), "must be in 1..16");
-  if (dilation_growth_rate < 1 || dilation_growth_rate > 16)
-    bad("dilation_growth_rate", std::to_string(dilation_growth_rate), "must be in 1..16");
-  if (!(mu > 0.0 && mu < 1.0)) bad("mu", fmt::format("{}", mu), "must be in (0, 1)");
-}
-
-nlohmann::json VQConfig::to_json() const {
-  nlohmann::json j;
-  j["parts"] = nlohmann::json::array();
-  for (const auto& p : parts)
-    j["parts"].push_back({{"name", p.name},
-                          {"input_dim", p.input_dim},
-                          {"width", p.width},
-                          {"code_dim", p.code_dim},
-                          {"n_codes", p.n_codes}});
-  j["down_t"] = down_t;
-  j["stride_t"] = stride_t;
-  j["depth"] = depth;
-  j["dilation_growth_rate"] = dilation_growth_rate;
-  j["mu"] = mu;
-  return j;
-}
-
-VQConfig VQConfig::from_json(const nlohmann::json& j) {
-  VQConfig c;
-  try {
-    if (!j.is_object()) throw Error("expected a JSON object");
-    if (j.contains("parts")) {
-      for (const auto& p : j.at("parts"))
-        c.parts.push_back({p.at("name").get<std::string>(), p.at("input_dim").get<int>(),
-                           p.at("width").get<int>(), p.at("code_dim").get<int>(),
-                           p.at("n_codes").get<int>()});
-    } else {
-      // The official option names, as in the parity config.json.
-      const auto& in = j.at("parts_input_dim");
-      for (const auto& [name, dim] : kT2MParts) {
-        PartVQConfig p;
-        p.name = name;
-        p.input_dim = in.contains(name) ? in.at(name).get<int>() : dim;
-        p.width = j.at("parts_hidden_dim").at(name).get<int>();
-        p.code_dim = j.at("parts_code_dim").at(name).get<int>();
-        if (j.contains("parts_output_dim") && j["parts_output_dim"].at(name).get<int>() != p.code_dim)
-          throw Error(fmt::format("parts_output_dim['{}'] must equal parts_code_dim", name));
-        p.n_codes = j.at("parts_code_nb").at(name).get<int>();
-        c.parts.push_back(p);
-      }
-      if (j.contains("activation") && j["activation"] != "relu")
-        throw Error(fmt::format("activation {} is not supported (only relu)", j["activation"].dump()));
-      if (j.contains("norm") && !j["norm"].is_null())
-        throw Error(fmt::format("norm {} is not supported (only null)", j["norm"].dump()));
-      if (j.contains("quantizer") && j["quantizer"] != "ema_reset")
-        throw Error(fmt::format("quantizer {} is not supported (only ema_reset)", j["quantizer"].dump()));
-    }
-    if (j.contains("down_t")) c.down_t = j["down_t"].get<int>();
-    if (j.contains("stride_t")) c.stride_t = j["stride_t"].get<int>();
-    if (j.contains("depth")) c.depth = j["depth"].get<int>();
-    if (j.contains("dilation_growth_rate")) c.dilation_growth_rate = j["dilation_growth_rate"].get<int>();
-    if (j.contains("mu")) c.mu = j["mu"].get<double>();
-  } catch (const Error& e) {
-    throw Error(std::string("VQ config: ") + e.what());
-  } catch (const std::exception& e) {
-    throw Error(std::string("VQ config: bad or missing field: ") + e.what());
-  }
-  c.validate();
-  return c;
-}
 
 ResConv1DBlockImpl::ResConv1DBlockImpl(int width, int dilation) {
   conv1_ = register_module("conv1", conv(width, width, 3, 1, dilation, dilation));

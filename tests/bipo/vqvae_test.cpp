@@ -1,3 +1,4 @@
+#include "bipo/transformer.h"
 #include "bipo/vqvae.h"
 
 #include <catch2/catch.hpp>
@@ -114,6 +115,29 @@ TEST_CASE("vq config json round trip", "[vqvae]") {
   CHECK(back.to_json() == c.to_json());
   CHECK_THROWS_WITH(VQConfig::from_json(nlohmann::json::parse(R"({"parts": [{"name": "Root"}]})")),
                     Catch::Contains("VQ config"));
+}
+
+// Found by fuzz_model_config: nlohmann's get<int>() cast a float such as 1e30 to int (undefined
+// behaviour) and wrapped 2^32 + 4 to 4, which then passed validation.
+TEST_CASE("vq and transformer configs refuse non-integer and out-of-range sizes", "[vqvae][fuzz]") {
+  auto vq_with = [](const std::string& n_codes) {
+    auto j = VQConfig::uniform(8, 8, 16).to_json();
+    j["parts"][2]["n_codes"] = nlohmann::json::parse(n_codes);
+    return j;
+  };
+  CHECK(VQConfig::from_json(vq_with("16")).parts[2].n_codes == 16);
+  CHECK_THROWS_WITH(VQConfig::from_json(vq_with("1e30")), "VQ config: n_codes must be an integer, got 1e+30");
+  CHECK_THROWS_WITH(VQConfig::from_json(vq_with("16.0")), "VQ config: n_codes must be an integer, got 16.0");
+  CHECK_THROWS_WITH(VQConfig::from_json(vq_with("4294967300")), "VQ config: n_codes = 4294967300 is out of range");
+  CHECK_THROWS_WITH(VQConfig::from_json(vq_with("-4294967292")), "VQ config: n_codes = -4294967292 is out of range");
+  CHECK_THROWS_WITH(TransformerConfig::from_json(R"({"num_layers": 1e300})"),
+                    "transformer config: num_layers must be an integer, got 1e+300");
+  CHECK_THROWS_WITH(TransformerConfig::from_json(R"({"n_head": 18446744073709551615})"),
+                    "transformer config: n_head = 18446744073709551615 is out of range");
+  CHECK_THROWS_WITH(
+      TransformerConfig::from_json(
+          R"({"parts_embed_dim": {"Root": 1.5e9, "R_Leg": 8, "L_Leg": 8, "Backbone": 8, "R_Arm": 8, "L_Arm": 8}})"),
+      "transformer config: parts_embed_dim.Root must be an integer, got 1500000000.0");
 }
 
 TEST_CASE("paper vq-vae has the official keys and shapes", "[vqvae]") {

@@ -7,6 +7,8 @@
 
 #include <torch/torch.h>
 
+#include "bipo/model_config.h"
+
 #include <array>
 #include <cstdint>
 #include <functional>
@@ -18,51 +20,8 @@
 
 namespace bipo {
 
-constexpr int kNumParts = 6;
-constexpr int64_t kNumCodes = 512;  // per part codebook; the ids below are literals in the official code
-constexpr int64_t kEndId = 512;     // END: also the 513th output class
-constexpr int64_t kPadId = 513;     // PAD: input only
-constexpr int64_t kMaskId = 514;    // MASK: input only
-constexpr int64_t kNumInputIds = 515;
-constexpr int64_t kNumClasses = 513;
-
 // "[2, 6, 50]": a tensor's shape for error messages.
 std::string shape_of(const torch::Tensor& t);
-
-// Part names in the fixed order of the official code.
-const std::array<std::string, kNumParts>& part_names();
-// Index of a part by its official name ("L_Arm" -> 5); throws bipo::Error listing the names.
-int part_index(const std::string& name);
-
-// Sizes of the transformer. Every part uses the same embed_dim (the official configurations do).
-struct TransformerConfig {
-  int64_t clip_dim = 512;
-  int64_t block_size = 51;     // AR sequence length: condition + (block_size - 1) tokens
-  int64_t num_layers = 14;
-  int64_t n_head = 16;
-  int64_t embed_dim = 256;     // per part
-  int64_t fc_rate = 4;         // block MLP hidden = fc_rate * embed_dim
-  int64_t num_mlp_layers = 3;  // fuse MLP: Linear+GELU pairs
-  double dropout = 0.1;        // attention, residual and block-MLP dropout (training only)
-  double alpha = 1.0;          // weight of the fused information
-  bool use_fuse = true;
-
-  int64_t max_tokens() const { return block_size - 1; }  // 50
-  int64_t fuse_in() const { return (kNumParts - 1) * embed_dim; }
-  int64_t fuse_hidden() const { return (fuse_in() + embed_dim) / 2; }
-
-  // Throws bipo::Error naming the field and its value: sizes must be positive, embed_dim a
-  // multiple of 8 and of n_head, block_size odd and >= 3 (so that refinement covers every
-  // even position), num_mlp_layers >= 2, dropout in [0, 1).
-  void validate() const;
-  // The official constructor arguments as JSON (keys of the parity config.json: clip_dim,
-  // block_size, num_layers, n_head, drop_out_rate, fc_rate, use_fuse, fuse_ver, alpha,
-  // num_mlp_layers, parts_embed_dim, parts_code_nb). Rejects per-part sizes that differ.
-  static TransformerConfig from_json(const std::string& json);
-  std::string to_json() const;
-  // The paper's configuration: 6 x 256, 14 layers, 16 heads (166M parameters).
-  static TransformerConfig paper() { return {}; }
-};
 
 // Visibility masks, true = key j may be attended by query i (§3.5).
 // Causal: [T, T], j <= i.

@@ -8,6 +8,8 @@
 
 #include <torch/torch.h>
 
+#include "bipo/model_config.h"
+
 #include <functional>
 
 #include <nlohmann/json.hpp>
@@ -15,41 +17,6 @@
 #include <vector>
 
 namespace bipo {
-
-struct PartVQConfig {
-  std::string name;    // "Root", "R_Leg", ...
-  int input_dim = 0;   // D_p: 7, 50, 50, 60, 60, 60 for HumanML3D
-  int width = 0;       // conv width W (official parts_hidden_dim)
-  int code_dim = 0;    // C: encoder output = code vector size (parts_code_dim == parts_output_dim)
-  int n_codes = 512;   // codebook rows K
-};
-
-struct VQConfig {
-  std::vector<PartVQConfig> parts;  // in part order
-  int down_t = 2;                   // number of stride-2 down-sampling stages (T / 2^down_t codes)
-  int stride_t = 2;                 // must be 2: the official decoder always up-samples by 2
-  int depth = 3;                    // ResNet blocks per stage
-  int dilation_growth_rate = 3;     // block dilations g^(depth-1), ..., g, 1
-  double mu = 0.99;                 // quantizer EMA decay
-
-  // The released BiPO configuration: widths/codes 64 (Root) and 128, 512 codes, down-sampling 4.
-  static VQConfig paper();
-  // Every part the same width and code dim (Root: root_width) — for tests and small models.
-  static VQConfig uniform(int root_width, int width, int n_codes = 512);
-  // Throws bipo::Error naming the first bad field and its value.
-  void validate() const;
-  int frames_per_token() const { return 1 << down_t; }  // 4
-  int n_parts() const { return static_cast<int>(parts.size()); }
-  int total_input_dim() const;  // 287 for HumanML3D (joint 9 three times)
-
-  // Our JSON form: {"parts": [{"name", "input_dim", "width", "code_dim", "n_codes"}...],
-  // "down_t", "stride_t", "depth", "dilation_growth_rate", "mu"}.
-  nlohmann::json to_json() const;
-  // Reads our JSON form, or the official/parity form ({"parts_input_dim": {...},
-  // "parts_hidden_dim": {...}, "parts_code_dim": {...}, "parts_code_nb": {...}, ...}).
-  // Throws bipo::Error naming the missing or bad field; the result is validated.
-  static VQConfig from_json(const nlohmann::json& j);
-};
 
 // pre-activation residual block: x + conv2(relu(conv1(relu(x)))), conv1 dilated k3.
 class ResConv1DBlockImpl : public torch::nn::Module {
