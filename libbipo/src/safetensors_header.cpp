@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cstring>
+#include <limits>
 #include <nlohmann/json.hpp>
 
 #include "bipo/error.h"
@@ -20,6 +21,27 @@ constexpr DTypeSize kDTypes[] = {{"F32", 4}, {"F64", 8}, {"F16", 2}, {"BF16", 2}
 
 std::string shape_str(const std::vector<int64_t>& s) {
   return fmt::format("[{}]", fmt::join(s, ", "));
+}
+
+// A JSON array of integers within T's range. nlohmann's get<std::vector<int64_t>>() casts a
+// float such as 2.3e33 with undefined behaviour and wraps -1 to 2^64 - 1 for unsigned (found by
+// fuzz_safetensors).
+template <typename T>
+std::vector<T> int_list(const nlohmann::json& v, const char* field) {
+  if (!v.is_array()) throw Error(fmt::format("{} must be a list of integers, got {}", field, v.dump()));
+  std::vector<T> out;
+  for (const auto& x : v) {
+    bool ok = false;
+    if (x.is_number_unsigned()) {
+      ok = x.get<uint64_t>() <= static_cast<uint64_t>(std::numeric_limits<T>::max());
+    } else if (x.is_number_integer()) {
+      const int64_t i = x.get<int64_t>();
+      ok = std::numeric_limits<T>::is_signed ? true : i >= 0;
+    }
+    if (!ok) throw Error(fmt::format("{} must be a list of integers in range, got {}", field, v.dump()));
+    out.push_back(x.is_number_unsigned() ? static_cast<T>(x.get<uint64_t>()) : static_cast<T>(x.get<int64_t>()));
+  }
+  return out;
 }
 
 }  // namespace
@@ -68,8 +90,8 @@ SafetensorsHeader parse_safetensors_header(const uint8_t* data, size_t size,
       t.dtype = v.at("dtype").get<std::string>();
       t.elem_size = safetensors_dtype_size(t.dtype);
       if (!t.elem_size) throw Error(fmt::format("unsupported safetensors dtype '{}'", t.dtype));
-      t.shape = v.at("shape").get<std::vector<int64_t>>();
-      const auto offs = v.at("data_offsets").get<std::vector<uint64_t>>();
+      t.shape = int_list<int64_t>(v.at("shape"), "shape");
+      const auto offs = int_list<uint64_t>(v.at("data_offsets"), "data_offsets");
       if (offs.size() != 2 || offs[0] > offs[1] || offs[1] > data_size)
         throw Error(fmt::format("data_offsets out of range (data section has {} bytes)", data_size));
       // The byte count, with a check that it does not wrap around (a zero dimension first:

@@ -168,7 +168,9 @@ Tokenizer Tokenizer::load(const std::string& path, torch::Device device) {
       if (!nt.tensors.count(k)) throw Error(fmt::format("no tensor '{}'", k));
     norm.mean = to_float_array(nt.tensors.at("norm.mean"));
     norm.std = to_float_array(nt.tensors.at("norm.std"));
-    if (norm.mean.ndim() != 1 || norm.mean.numel() != cfg_json.at("feature_dim").get<int>())
+    const auto& fdim = cfg_json.at("feature_dim");
+    if (!fdim.is_number_integer()) throw Error(fmt::format("config feature_dim {} is not an integer", fdim.dump()));
+    if (norm.mean.ndim() != 1 || norm.mean.numel() != fdim.get<int64_t>())
       throw Error(fmt::format("norm.mean has shape {}, config feature_dim {}",
                               motion::shape_str(norm.mean.shape), cfg_json.at("feature_dim").dump()));
     Tokenizer tok(cfg, std::move(norm), device);

@@ -84,3 +84,20 @@ TEST_CASE("safetensors header: a shape whose size overflows is refused", "[safet
   CHECK(parse(image(R"({"a":{"dtype":"F32","shape":[4294967296,0],"data_offsets":[0,0]}})"))
             .tensors.size() == 1);
 }
+
+// Found by fuzz_safetensors: a dimension or offset written as a float (2.3e33) went through
+// nlohmann's get<std::vector<int64_t>>(), whose cast is undefined for it, and a negative offset
+// wrapped to 2^64 - 1.
+TEST_CASE("safetensors header: shapes and offsets must be integers in range", "[safetensors][fuzz]") {
+  CHECK_THROWS_WITH(parse(image(R"({"a":{"dtype":"F16","shape":[2.3e33],"data_offsets":[0,0]}})")),
+                    "'x.safetensors': tensor 'a': shape must be a list of integers in range, got [2.3e+33]");
+  CHECK_THROWS_WITH(parse(image(R"({"a":{"dtype":"F16","shape":[2.0],"data_offsets":[0,4]}})", 4)),
+                    Contains("shape must be a list of integers in range, got [2.0]"));
+  CHECK_THROWS_WITH(parse(image(R"({"a":{"dtype":"F16","shape":[2],"data_offsets":[-1,3]}})", 4)),
+                    Contains("data_offsets must be a list of integers in range, got [-1,3]"));
+  CHECK_THROWS_WITH(parse(image(R"({"a":{"dtype":"F16","shape":[18446744073709551615],"data_offsets":[0,4]}})", 4)),
+                    Contains("shape must be a list of integers in range"));
+  CHECK_THROWS_WITH(parse(image(R"({"a":{"dtype":"F16","shape":3,"data_offsets":[0,4]}})", 4)),
+                    Contains("shape must be a list of integers, got 3"));
+  CHECK(parse(image(R"({"a":{"dtype":"F16","shape":[2],"data_offsets":[0,4]}})", 4)).tensors.size() == 1);
+}
