@@ -321,8 +321,24 @@ def model_config_seeds():
     out("model_config", "official_config.json", json.dumps(official).encode())
 
 
+# Caption files: those of a motion-synth dataset (our writer), and the layouts that HumanML3D's
+# texts/ use (NaN start/end, a time window, a CRLF line, an empty line).
+def caption_seeds():
+    with tempfile.TemporaryDirectory() as d:
+        tool("motion-synth", "--small", "-q", "--no-pack", "-o", os.path.join(d, "ds"))
+        texts = os.path.join(d, "ds", "texts")
+        for n in sorted(os.listdir(texts))[:4]:
+            with open(os.path.join(texts, n), "rb") as f:
+                out("captions", "synth_" + n, f.read())
+    out("captions", "layouts.txt",
+        b"a man kicks with his left leg.#a/DET man/NOUN kick/VERB with/ADP his/DET left/ADJ leg/NOUN#0.0#0.0\n"
+        b"a person jumps#a/DET person/NOUN jump/VERB#nan#nan\r\n\n"
+        b"the person turns around.#the/DET person/NOUN turn/VERB around/ADV#1.5#4.25\n")
+
+
 npz_seeds()
 model_config_seeds()
+caption_seeds()
 glove_seeds()
 torch_seeds()
 safetensors_seeds()
