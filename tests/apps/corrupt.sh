@@ -9,6 +9,10 @@
 #                              memory, ulimit -v) with exactly one stderr line that contains WANT
 #                              and no out-of-memory message, and writes no $TMP/out* file
 #   loads COMMAND...           COMMAND succeeds under the same limit (the limit fits a normal load)
+# Under AddressSanitizer (BIPO_ASAN=ON, the -DBIPO_SANITIZE=ON build), whose shadow memory alone
+# exceeds any such ulimit -v, the limit is ASan's max_allocation_size_mb instead: one allocation
+# over $VLIMIT stops the tool with an ASan report (several lines), which `refused` counts as a
+# failure as it does an out-of-memory message.
 st_len() { od -An -tu8 -N8 "$1" | tr -d ' '; }
 le64() {
   v=$1 i=0
@@ -33,7 +37,7 @@ refused() {
   want=$1
   shift
   rc=0
-  (ulimit -v "$VLIMIT" && "$@") >/dev/null 2>"$TMP/refused.err" || rc=$?
+  limited "$@" >/dev/null 2>"$TMP/refused.err" || rc=$?
   cat "$TMP/refused.err"
   if [ $rc -eq 0 ]; then echo "FAIL: accepted: $*"; return 1; fi
   if [ "$(wc -l <"$TMP/refused.err")" -ne 1 ]; then echo "FAIL: expected one line on stderr"; return 1; fi
@@ -44,4 +48,11 @@ refused() {
   fi
   if ls "$TMP"/out* >/dev/null 2>&1; then echo "FAIL: output left: $(ls "$TMP"/out*)"; return 1; fi
 }
-loads() { (ulimit -v "$VLIMIT" && "$@"); }
+limited() {
+  if [ "${BIPO_ASAN:-OFF}" = ON ]; then
+    ASAN_OPTIONS="${ASAN_OPTIONS:+$ASAN_OPTIONS:}max_allocation_size_mb=$((VLIMIT / 1024))" "$@"
+  else
+    (ulimit -v "$VLIMIT" && "$@")
+  fi
+}
+loads() { limited "$@"; }
