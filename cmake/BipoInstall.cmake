@@ -54,6 +54,9 @@ foreach(lib ${HDF5_C_LIBRARIES} ${ZLIB_LIBRARIES} ${ICU_LIBRARIES})
   endif()
 endforeach()
 set(BIPO_PC_PRIVATE_LIBS "${_pc_libs} -pthread")
+if(BIPO_SANITIZE)
+  string(APPEND BIPO_PC_PRIVATE_LIBS " -fsanitize=address,undefined")  # an instrumented libmotion.a
+endif()
 # The prefix relative to the .pc file, so that a moved prefix still works.
 file(RELATIVE_PATH BIPO_PC_PREFIX_FROM_PC "${CMAKE_INSTALL_PREFIX}/${CMAKE_INSTALL_LIBDIR}/pkgconfig"
      "${CMAKE_INSTALL_PREFIX}")
