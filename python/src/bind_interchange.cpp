@@ -4,6 +4,7 @@
 
 #include "arrays.h"
 #include "common.h"
+#include "motion/core/bone_lengths.h"
 #include "motion/core/features.h"
 #include "motion/interchange/bvh.h"
 #include "motion/interchange/foot_cleanup.h"
@@ -95,8 +96,9 @@ y-up, z-up.)");
       "export_bvh",
       [](const py::handle& motion_in, const py::handle& path, double fps, const std::string& rest,
          bool in_place, double out_fps, const std::string& units, const std::string& axis,
-         bool fix_feet) {
+         bool fix_feet, const std::string& bone_lengths) {
         Motion mo = motion_of(motion_in);
+        const auto bones = motion::parse_bone_length_mode(bone_lengths);
         motion::BvhExportOptions opt;
         opt.rest = rest_kind(rest);
         opt.in_place = in_place;
@@ -110,20 +112,24 @@ y-up, z-up.)");
         opt.validate();
         const std::string p = path_str(path);
         py::gil_scoped_release nogil;
+        mo.joints = motion::project_bone_lengths(*mo.skel, mo.joints, bones);
         if (fix_feet) apply_fix_feet(mo);
         motion::write_bvh(p, motion::make_bvh(*mo.skel, mo.joints, fps, opt));
       },
       py::arg("motion"), py::arg("path"), py::arg("fps") = 20.0, py::arg("rest") = "tpose",
       py::arg("in_place") = false, py::arg("out_fps") = 0.0, py::arg("units") = "m",
-      py::arg("axis") = "y-up", py::arg("fix_feet") = false,
+      py::arg("axis") = "y-up", py::arg("fix_feet") = false, py::arg("bone_lengths") = "clip",
       R"(Writes joints [T, J, 3] or unnormalized features [T, 263] (at `fps`) as a BVH with our hierarchy
 and solved rotations, as motion-export. rest: tpose or first-frame; out_fps 0 = fps; units m or
-cm; axis y-up or z-up; fix_feet pins the feet during contact first.)");
+cm; axis y-up or z-up; fix_feet pins the feet during contact first; bone_lengths: clip (each
+bone at its median length over the clip, the default), skeleton or off, as --bone-lengths.)");
   m.def(
       "export_glb",
       [](const py::handle& motion_in, const py::handle& path, double fps, const std::string& rest,
-         bool in_place, bool with_mesh, const std::string& name, bool fix_feet) {
+         bool in_place, bool with_mesh, const std::string& name, bool fix_feet,
+         const std::string& bone_lengths) {
         Motion mo = motion_of(motion_in);
+        const auto bones = motion::parse_bone_length_mode(bone_lengths);
         motion::GlbOptions opt;
         opt.rest = rest_kind(rest);
         opt.in_place = in_place;
@@ -131,14 +137,15 @@ cm; axis y-up or z-up; fix_feet pins the feet during contact first.)");
         opt.name = name.empty() ? "motion" : name;
         const std::string p = path_str(path);
         py::gil_scoped_release nogil;
+        mo.joints = motion::project_bone_lengths(*mo.skel, mo.joints, bones);
         if (fix_feet) apply_fix_feet(mo);
         motion::write_glb(p, motion::make_glb(*mo.skel, mo.joints, fps, opt));
       },
       py::arg("motion"), py::arg("path"), py::arg("fps") = 20.0, py::arg("rest") = "tpose",
       py::arg("in_place") = false, py::arg("with_mesh") = true, py::arg("name") = "motion",
-      py::arg("fix_feet") = false,
+      py::arg("fix_feet") = false, py::arg("bone_lengths") = "clip",
       R"(Writes joints [T, J, 3] or unnormalized features [T, 263] (at `fps`) as a skinned glTF binary
-(.glb) with one animation, as motion-export.)");
+(.glb) with one animation, as motion-export; bone_lengths as export_bvh.)");
   m.def(
       "fix_feet",
       [](const py::handle& motion_in, int blend, double threshold, bool recompute_contacts) {

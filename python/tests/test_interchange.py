@@ -33,9 +33,15 @@ class Interchange(u.TempDirCase):
 
     def test_export_bvh_equals_motion_export(self):
         for src in (FEATS, JOINTS):
-            u.tool("motion-export", src, "-o", self.path("cli.bvh"), "--units", "cm", "--fix-feet", "--bone-lengths", "off")
-            bm.export_bvh(np.load(src), self.path("py.bvh"), units="cm", fix_feet=True)
-            self.assertEqual(read(self.path("py.bvh")), read(self.path("cli.bvh")))
+            for bones in ("clip", "skeleton", "off"):
+                u.tool("motion-export", src, "-o", self.path("cli.bvh"), "--units", "cm", "--fix-feet", "--bone-lengths", bones)
+                bm.export_bvh(np.load(src), self.path("py.bvh"), units="cm", fix_feet=True, bone_lengths=bones)
+                self.assertEqual(read(self.path("py.bvh")), read(self.path("cli.bvh")))
+            # the default projects, as motion-export's does
+            bm.export_bvh(np.load(src), self.path("py_default.bvh"), units="cm", fix_feet=True)
+            u.tool("motion-export", src, "-o", self.path("cli_default.bvh"), "--units", "cm", "--fix-feet")
+            self.assertEqual(read(self.path("py_default.bvh")), read(self.path("cli_default.bvh")))
+            self.assertNotEqual(read(self.path("py_default.bvh")), read(self.path("py.bvh")))
         # BVH -> our joints -> BVH: the exported file imports back to the same joints.
         j = np.load(JOINTS)
         bm.export_bvh(j, self.path("ours.bvh"))
@@ -43,10 +49,14 @@ class Interchange(u.TempDirCase):
         self.assertLess(np.abs(back - j).max(), 1e-3)
 
     def test_export_glb_equals_motion_export(self):
-        # The module's export does not project onto bone lengths (motion-export does by default).
-        u.tool("motion-export", FEATS, "-o", self.path("cli.glb"), "--bone-lengths", "off")
+        u.tool("motion-export", FEATS, "-o", self.path("cli.glb"))
         bm.export_glb(np.load(FEATS), self.path("py.glb"), name="012314")
         self.assertEqual(read(self.path("py.glb")), read(self.path("cli.glb")))
+        u.tool("motion-export", FEATS, "-o", self.path("cli_off.glb"), "--bone-lengths", "off")
+        bm.export_glb(np.load(FEATS), self.path("py_off.glb"), name="012314", bone_lengths="off")
+        self.assertEqual(read(self.path("py_off.glb")), read(self.path("cli_off.glb")))
+        with self.assertRaisesRegex(ValueError, "bone lengths: unknown mode 'x'"):
+            bm.export_glb(np.load(FEATS), self.path("x.glb"), bone_lengths="x")
 
     def test_fix_feet_equals_motion_fix_feet(self):
         for src in (FEATS, JOINTS):
