@@ -7,7 +7,7 @@
 #
 # Usage: fuzz/run_all.sh [SECONDS] [TARGET...]      (default 60 s, every fuzz/*_fuzz.cpp)
 # Environment: RUNS (stop a target after that many executions, or at SECONDS, whichever comes
-# first; not for h5pack's fork mode), BUILD (default build-fuzz), JOBS (ninja -j, default 1), FUZZ_OUT (default
+# first; not for h5pack's restart mode), BUILD (default build-fuzz), JOBS (ninja -j, default 1), FUZZ_OUT (default
 # $BUILD/fuzz-runs), BIPO_TEST_DATA (default ../shared/data: its bvh/*.bvh, cut to two frames,
 # join the BVH seeds at run time; they are not committed).
 set -euo pipefail
@@ -50,11 +50,13 @@ bvh_extras() {
 
 # The first stack frame of a kept input's failure that is neither the sanitizer, libFuzzer nor
 # libc: where it went wrong (for an out-of-memory stop: the largest live allocation).
-frame_of() {
-  timeout 60 "$BUILD/bin/fuzz_$1" -timeout=3 -rss_limit_mb=2048 "$2" 2>&1 |
-    grep -E '^ +#[0-9]+ 0x' |
+first_frame() {
+  grep -E '^ +#[0-9]+ 0x' |
     grep -vE '__sanitizer|fuzzer::|__interceptor|__asan|__ubsan|libc\.so|libc_start|in _start|in main |in malloc|in calloc|in realloc|operator new|libstdc\+\+|in __cxa' |
     head -1
+}
+frame_of() {
+  timeout 60 "$BUILD/bin/fuzz_$1" -timeout=3 -rss_limit_mb=2048 "$2" 2>&1 | first_frame
 }
 
 mkdir -p "$OUT"
@@ -71,50 +73,75 @@ for t in "${targets[@]}"; do
   [ -f "fuzz/corpus/$t.dict" ] && args+=(-dict="fuzz/corpus/$t.dict")
   [ -n "${RUNS:-}" ] && [ "$t" != h5pack ] && args+=(-runs="$RUNS")
   # libhdf5 1.10.8 itself crashes and hangs on some corrupt files (fuzz/README.md): h5pack runs
-  # in fork mode, which keeps each such input and goes on; afterwards every kept input is run
-  # again and counts as ours (a crash) unless the faulting frame is inside libhdf5.
-  # Also, a C malloc that fails returns NULL as glibc's does (allocator_may_return_null; libhdf5
-  # asks for sizes read from the file and handles NULL), while a failing operator new of ours is
-  # still reported; and the allocations that libhdf5 keeps in its caches after a failed open,
-  # which do not come back when the input runs alone, are not reported as leaks
+  # in restart mode: when the fuzzer stops on an input (a crash, a timeout, an out-of-memory
+  # stop), the input is kept and the fuzzer starts again on the grown corpus until SECONDS are
+  # over. (libFuzzer's -fork=1 does the same, at a third of the speed here.) Afterwards every
+  # kept input is run again and counts as ours (a crash) unless the faulting frame is inside
+  # libhdf5. Also, a C malloc that fails returns NULL as glibc's does (allocator_may_return_null;
+  # libhdf5 asks for sizes read from the file and handles NULL), while a failing operator new of
+  # ours is still reported; and the allocations that libhdf5 keeps in its caches after a failed
+  # open, which do not come back when the input runs alone, are not reported as leaks
   # (fuzz/lsan_hdf5.supp).
   fork=0
   unset ASAN_OPTIONS LSAN_OPTIONS
+  log="$OUT/$t/fuzz.log"
+  note=""
   if [ "$t" = h5pack ]; then
     fork=1
-    args+=(-fork=1 -ignore_crashes=1 -ignore_ooms=1 -ignore_timeouts=1 -timeout=3)
     export ASAN_OPTIONS=allocator_may_return_null=1 LSAN_OPTIONS=suppressions=$(pwd)/fuzz/lsan_hdf5.supp
-  fi
-  log="$OUT/$t/fuzz.log"
-  set +e
-  "$BUILD/bin/fuzz_$t" "${args[@]}" "$work/corpus" > "$log" 2>&1
-  status=$?
-  set -e
-  execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)
-  secs=$(sed -n 's/^Done [0-9]* runs in \([0-9]*\) second.*/\1/p' "$log" | tail -1)
-  last=$(grep -E '^#[0-9]+.*cov: ' "$log" | tail -1 || true)
-  note=""
-  if [ $fork = 1 ]; then  # "#N: cov: C ft: F corp: ... oom/timeout/crash: a/b/c time: Ss ..."
-    execs=$(sed -n 's/^#\([0-9]*\): cov: .*/\1/p' <<< "$last")
-    secs=$(sed -n 's/.* time: \([0-9]*\)s.*/\1/p' <<< "$last")
-    note=" ($(sed -n 's/.*\(oom\/timeout\/crash: [0-9/]*\).*/\1/p' <<< "$last"))"
+    hargs=()
+    for a in "${args[@]}"; do case $a in -max_total_time=*|-timeout=*) ;; *) hargs+=("$a") ;; esac; done
+    hargs+=(-timeout=3)
+    t0=$(date +%s)
+    end=$((t0 + SECONDS_PER))
+    execs=0 restarts=0 lib=0 ours=0 gone=0
+    : > "$log"
+    while [ "$(date +%s)" -lt "$end" ]; do
+      "$BUILD/bin/fuzz_$t" "${hargs[@]}" -max_total_time=$((end - $(date +%s))) "$work/corpus" > "$log.run" 2>&1 || true
+      e=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log.run" | tail -1)
+      execs=$((execs + ${e:-0}))
+      restarts=$((restarts + 1))
+      { echo "== run $restarts: ${e:-0} executions"; grep -E '^==[0-9]+==ERROR|^SUMMARY|^#[0-9]+.*(INITED|DONE)|Test unit written' "$log.run"; } >> "$log"
+      last=$(grep -E '^#[0-9]+.*cov: ' "$log.run" | tail -1 || true)
+      [ -n "$last" ] && lastcov=$last
+      # A run that stopped on an input: where it failed, from the run's own report. An input
+      # whose failure is not inside libhdf5 is run again alone; it counts as ours if it fails
+      # there again.
+      art=$(sed -n 's/.*Test unit written to \(.*\)$/\1/p' "$log.run" | tail -1)
+      if [ -n "$art" ]; then
+        frame=$(first_frame < "$log.run" || true)
+        case $frame in
+          *libhdf5*) lib=$((lib + 1)) ;;
+          *)
+            frame=$(frame_of "$t" "$art" || true)
+            case $frame in
+              *libhdf5*) lib=$((lib + 1)) ;;
+              "") gone=$((gone + 1)); echo "not reproduced alone: $art" >> "$log" ;;
+              *) ours=$((ours + 1)); echo "ours: $art: $frame" >> "$log" ;;
+            esac ;;
+        esac
+      fi
+    done
+    last=${lastcov:-}
+    rm -f "$log.run"
+    secs=$(($(date +%s) - t0))
+    status=0
+    note=" ($((restarts - 1)) restarts)"
+  else
+    set +e
+    "$BUILD/bin/fuzz_$t" "${args[@]}" "$work/corpus" > "$log" 2>&1
+    status=$?
+    set -e
+    execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)
+    secs=$(sed -n 's/^Done [0-9]* runs in \([0-9]*\) second.*/\1/p' "$log" | tail -1)
+    last=$(grep -E '^#[0-9]+.*cov: ' "$log" | tail -1 || true)
   fi
   cov=$(sed -n 's/.* cov: \([0-9]*\).*/\1/p' <<< "$last")
   ft=$(sed -n 's/.* ft: \([0-9]*\).*/\1/p' <<< "$last")
   secs=${secs:-$SECONDS_PER}
   result="ok$note"
   if [ $fork = 1 ]; then
-    lib=0 ours=0 gone=0
-    for a in "$OUT/$t"/crash-* "$OUT/$t"/leak-* "$OUT/$t"/oom-* "$OUT/$t"/timeout-*; do
-      [ -f "$a" ] || continue
-      frame=$(frame_of "$t" "$a" || true)
-      case $frame in
-        *libhdf5*) lib=$((lib + 1)) ;;
-        "") gone=$((gone + 1)); echo "not reproduced alone: $a" >> "$log" ;;
-        *) ours=$((ours + 1)); echo "ours: $a: $frame" >> "$log" ;;
-      esac
-    done
-    note=" (kept inputs: $lib in libhdf5, $ours in our code, $gone not reproduced alone)"
+    note="$note (kept inputs: $lib in libhdf5, $ours in our code, $gone not reproduced alone)"
     result="ok$note"
     status=0
     [ $ours -gt 0 ] && status=1
