@@ -49,10 +49,12 @@ bvh_extras() {
 }
 
 # The first stack frame of a kept input's failure that is neither the sanitizer, libFuzzer nor
-# libc: where it went wrong (for an out-of-memory stop: the largest live allocation).
+# libc (nor ASan's interceptor of a libc function, such as strdup): where it went wrong (for an
+# out-of-memory stop: the largest live allocation).
 first_frame() {
   grep -E '^ +#[0-9]+ 0x' |
     grep -vE '__sanitizer|fuzzer::|__interceptor|__asan|__ubsan|libc\.so|libc_start|in _start|in main |in malloc|in calloc|in realloc|operator new|libstdc\+\+|in __cxa' |
+    grep -vE ' in (strdup|strndup|memcpy|memmove|memset|memcmp|strlen|strnlen|strcmp|strncmp|strcpy|strncpy|strcat|free) \(' |
     head -1
 }
 frame_of() {
