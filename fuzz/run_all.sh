@@ -53,7 +53,7 @@ bvh_extras() {
 # out-of-memory stop: the largest live allocation).
 first_frame() {
   grep -E '^ +#[0-9]+ 0x' |
-    grep -vE '__sanitizer|fuzzer::|__interceptor|__asan|__ubsan|libc\.so|libc_start|in _start|in main |in malloc|in calloc|in realloc|operator new|libstdc\+\+|in __cxa' |
+    grep -vE '__sanitizer|fuzzer::|__interceptor|__asan|__ubsan|libc\.so|sysdeps/|libc_start|in _start|in main |in malloc|in calloc|in realloc|operator new|libstdc\+\+|in __cxa' |
     grep -vE ' in (strdup|strndup|memcpy|memmove|memset|memcmp|strlen|strnlen|strcmp|strncmp|strcpy|strncpy|strcat|free) \(' |
     head -1
 }
