@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <filesystem>
 #include <set>
 #include <type_traits>
 
@@ -55,6 +56,7 @@ class QuietHdf5 {
 
 struct Ctx {
   std::string path;
+  uint64_t file_size = 0;  // bytes of the file itself: no dataset can store more
   void check(herr_t r, const std::string& what) const {
     if (r < 0) throw Error(fmt::format("'{}': HDF5: {} failed", path, what));
   }
@@ -139,21 +141,30 @@ std::vector<hsize_t> dims_of(const Ctx& c, hid_t ds, const char* name) {
   return d;
 }
 
-// A corrupt dataspace can claim any shape: before allocating for `n` elements of `elem_size`
-// bytes, check that the file holds that much data for the dataset (contiguous storage, as
-// write_pack makes; a chunked dataset may be compressed, by at most deflate's 1032:1).
+// A corrupt dataspace can claim any shape, and a corrupt layout message any storage size:
+// before allocating for `n` elements of `elem_size` bytes, check that the dataset's storage holds
+// that much data and that the file is large enough to hold the storage (found by fuzz_h5pack:
+// a layout claiming 44 TB made the reader allocate them). Only the layouts that write_pack makes
+// are read (contiguous, or compact for small data), so that no compression can multiply a small
+// file into a large allocation.
 void check_storage(const Ctx& c, hid_t ds, const char* name, uint64_t n, size_t elem_size,
                    const std::vector<hsize_t>& dims) {
   const uint64_t stored = H5Dget_storage_size(ds);
   Handle dcpl(c.check_id(H5Dget_create_plist(ds), fmt::format("reading the layout of /{}", name)),
               H5Pclose);
-  const uint64_t ratio = H5Pget_layout(dcpl) == H5D_CHUNKED ? 1032 : 1;
-  const bool overflow = n > UINT64_MAX / elem_size || stored > UINT64_MAX / ratio;
-  if (overflow || n * elem_size > stored * ratio)
+  const H5D_layout_t layout = H5Pget_layout(dcpl);
+  if (layout != H5D_CONTIGUOUS && layout != H5D_COMPACT)
+    throw Error(fmt::format("'{}': /{} is stored {}; a dataset pack stores its data contiguously", c.path, name,
+                            layout == H5D_CHUNKED ? "in chunks" : "virtually"));
+  const bool overflow = n > UINT64_MAX / elem_size;
+  if (overflow || n * elem_size > stored)
     throw Error(fmt::format("'{}': /{} of shape [{}] needs {} bytes, the file stores {} for it",
                             c.path, name, fmt::join(dims, ", "),
                             overflow ? std::string("more than 2^64") : std::to_string(n * elem_size),
                             stored));
+  if (stored > c.file_size)
+    throw Error(fmt::format("'{}': /{} claims {} bytes of storage in a file of {} bytes", c.path, name, stored,
+                            c.file_size));
 }
 
 const char* class_name(H5T_class_t k) {
@@ -410,7 +421,12 @@ void write_pack(const Dataset& ds, const std::string& path, const std::string& s
 
 DatasetPack read_pack(const std::string& path) {
   QuietHdf5 quiet;
-  const Ctx c{path};
+  Ctx c{path};
+  {
+    std::error_code ec;
+    const auto size = std::filesystem::file_size(path, ec);
+    c.file_size = ec ? 0 : static_cast<uint64_t>(size);
+  }
   if (H5Fis_hdf5(path.c_str()) <= 0) {
     std::ifstream probe(path);
     if (!probe) throw Error(fmt::format("'{}': no such file", path));

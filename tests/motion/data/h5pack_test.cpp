@@ -325,3 +325,40 @@ TEST_CASE("dataset pack of the HumanML3D samples", "[h5pack][data]") {
   CHECK(p.clip(1).data == ds.features("012314").data);
   CHECK(p.mean.shape == Shape{263});
 }
+
+// Found by fuzz_h5pack (2026-12-17; the inputs are mutations of our own two-clip seed pack): a
+// corrupt layout message claims far more storage than the file has, so the storage check alone
+// passed and the reader tried to allocate 44 TB. The claim is now checked against the file size.
+TEST_CASE("dataset pack refuses storage larger than the file", "[h5pack][fuzz]") {
+  const std::string dir = bipo_test::source_dir() + "/tests/data/h5pack/";
+  for (const char* name : {"storage_claims_2e17.h5", "offsets_storage_claims.h5"}) {
+    const std::string path = dir + name;
+    const auto size = std::filesystem::file_size(path);
+    CHECK_THROWS_WITH(read_pack(path), Contains("'" + path + "': /") && Contains(" bytes of storage in a file of " +
+                                                                              std::to_string(size) + " bytes"));
+  }
+}
+
+TEST_CASE("dataset pack refuses chunked datasets", "[h5pack]") {
+  const std::string root = make_dataset("h5pack_chunked");
+  const std::string path = root + "/pack.h5";
+  write_pack(Dataset(root), path);
+  {
+    const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+    REQUIRE(f >= 0);
+    REQUIRE(H5Ldelete(f, "offsets", H5P_DEFAULT) >= 0);
+    const hsize_t n = 4, chunk = 2;
+    const hid_t space = H5Screate_simple(1, &n, nullptr);
+    const hid_t dcpl = H5Pcreate(H5P_DATASET_CREATE);
+    H5Pset_chunk(dcpl, 1, &chunk);
+    const hid_t ds = H5Dcreate2(f, "offsets", H5T_NATIVE_INT64, space, H5P_DEFAULT, dcpl, H5P_DEFAULT);
+    const int64_t v[4] = {0, 2, 5, 9};
+    H5Dwrite(ds, H5T_NATIVE_INT64, H5S_ALL, H5S_ALL, H5P_DEFAULT, v);
+    H5Dclose(ds);
+    H5Pclose(dcpl);
+    H5Sclose(space);
+    H5Fclose(f);
+  }
+  CHECK_THROWS_WITH(read_pack(path),
+                    "'" + path + "': /offsets is stored in chunks; a dataset pack stores its data contiguously");
+}

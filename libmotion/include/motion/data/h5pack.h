@@ -12,6 +12,8 @@
 //   /captions         strings [m]      texts/ lines, "caption#tokens#start#end"
 //   /mean, /std       float32 [D]      only when the dataset has Mean.npy and Std.npy
 // Root attributes also hold "fps" (double), "feature_dim" (int) and "source" (string).
+// Datasets are stored contiguously (the reader refuses chunked ones, so that no compression can
+// turn a small corrupt file into a large allocation).
 // A list of strings is one uint8 dataset: the UTF-8 bytes of each string followed by a NUL byte.
 // String attributes are fixed-length, NUL-padded strings. No part of a version 2 pack is an HDF5
 // variable-length string: reading those goes through libhdf5's global heap, which libhdf5 1.10
