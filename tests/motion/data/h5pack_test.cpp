@@ -95,19 +95,25 @@ TEST_CASE("dataset pack rejects unknown versions and other files", "[h5pack][ver
   CHECK_THROWS_WITH(read_pack(root + "/train.txt"), "'" + root + "/train.txt': not an HDF5 file");
 }
 
-// Replaces dataset /name of a pack with one of shape `dims` whose data was never written (a
-// corrupt dataspace looks the same to the reader: a large shape and little stored data).
-static void replace_with_unwritten(const std::string& path, const char* name, hid_t type,
-                            const std::vector<hsize_t>& dims) {
+// Replaces dataset /name of a pack with one of shape `dims` holding `data`, or, with no data,
+// one whose data was never written (a corrupt dataspace looks the same to the reader: a large
+// shape and little stored data). `dcpl` sets the layout (chunks).
+static void replace_dataset(const std::string& path, const char* name, hid_t type, const std::vector<hsize_t>& dims,
+                            const void* data = nullptr, hid_t dcpl = H5P_DEFAULT) {
   const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
   REQUIRE(f >= 0);
   REQUIRE(H5Ldelete(f, name, H5P_DEFAULT) >= 0);
   const hid_t space = H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr);
-  const hid_t ds = H5Dcreate2(f, name, type, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+  const hid_t ds = H5Dcreate2(f, name, type, space, H5P_DEFAULT, dcpl, H5P_DEFAULT);
   REQUIRE(ds >= 0);
+  if (data) H5Dwrite(ds, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data);
   H5Dclose(ds);
   H5Sclose(space);
   H5Fclose(f);
+}
+static void replace_with_unwritten(const std::string& path, const char* name, hid_t type,
+                                   const std::vector<hsize_t>& dims) {
+  replace_dataset(path, name, type, dims);
 }
 
 // Found while fuzzing read_pack (fuzz_h5pack): the reader allocated whatever the dataspace said,
@@ -239,18 +245,12 @@ TEST_CASE("dataset pack refuses a string list without its last NUL and a vector 
   const std::string root = make_dataset("h5pack_nul");
   const std::string path = root + "/pack.h5";
   write_pack(Dataset(root), path);
+  const uint8_t bytes[] = {'a', 0, 'b', 0, 'c'};
+  replace_dataset(path, "names", H5T_NATIVE_UINT8, {sizeof bytes}, bytes);
   {
     const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
     REQUIRE(f >= 0);
-    REQUIRE(H5Ldelete(f, "names", H5P_DEFAULT) >= 0);
-    const uint8_t bytes[] = {'a', 0, 'b', 0, 'c'};
-    const hsize_t n = sizeof bytes;
-    const hid_t space = H5Screate_simple(1, &n, nullptr);
-    const hid_t ds = H5Dcreate2(f, "names", H5T_NATIVE_UINT8, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
-    H5Dwrite(ds, H5T_NATIVE_UINT8, H5S_ALL, H5S_ALL, H5P_DEFAULT, bytes);
-    H5Dclose(ds);
-    H5Sclose(space);
-    // "version" as 1000 ints: reading it into one int would overrun the stack.
+    // "fps" as 1000 doubles: reading it into one double would overrun the stack.
     REQUIRE(H5Adelete(f, "fps") >= 0);
     const hsize_t k = 1000;
     const hid_t vs = H5Screate_simple(1, &k, nullptr);
@@ -343,22 +343,12 @@ TEST_CASE("dataset pack refuses chunked datasets", "[h5pack]") {
   const std::string root = make_dataset("h5pack_chunked");
   const std::string path = root + "/pack.h5";
   write_pack(Dataset(root), path);
-  {
-    const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
-    REQUIRE(f >= 0);
-    REQUIRE(H5Ldelete(f, "offsets", H5P_DEFAULT) >= 0);
-    const hsize_t n = 4, chunk = 2;
-    const hid_t space = H5Screate_simple(1, &n, nullptr);
-    const hid_t dcpl = H5Pcreate(H5P_DATASET_CREATE);
-    H5Pset_chunk(dcpl, 1, &chunk);
-    const hid_t ds = H5Dcreate2(f, "offsets", H5T_NATIVE_INT64, space, H5P_DEFAULT, dcpl, H5P_DEFAULT);
-    const int64_t v[4] = {0, 2, 5, 9};
-    H5Dwrite(ds, H5T_NATIVE_INT64, H5S_ALL, H5S_ALL, H5P_DEFAULT, v);
-    H5Dclose(ds);
-    H5Pclose(dcpl);
-    H5Sclose(space);
-    H5Fclose(f);
-  }
+  const hsize_t chunk = 2;
+  const hid_t dcpl = H5Pcreate(H5P_DATASET_CREATE);
+  H5Pset_chunk(dcpl, 1, &chunk);
+  const int64_t v[4] = {0, 2, 5, 9};
+  replace_dataset(path, "offsets", H5T_NATIVE_INT64, {4}, v, dcpl);
+  H5Pclose(dcpl);
   CHECK_THROWS_WITH(read_pack(path),
                     "'" + path + "': /offsets is stored in chunks; a dataset pack stores its data contiguously");
 }
