@@ -2,7 +2,7 @@
 //
 //   bench_generate_torch [--config paper|small|default] [--batch B] [--threads N] [--passes K]
 //                        [--steps S] [--repeat R] [--default-malloc] [--gemm] [--refine-passes K]
-//                        [--no-recompute] [--part-threads N] [--torch-modules]
+//                        [--no-recompute] [--part-threads N] [--torch-modules] [--floors]
 //
 // Reports ms per batch and per motion for: the AR phase with the KV cache, the AR phase
 // recomputing the prefix (the official code path), the refinement, a full generation with and
@@ -13,7 +13,11 @@
 // --part-threads N sets the pool that runs the six parts of an inference forward
 // (bipo/threads.h; default from BIPO_THREADS / OPENBLAS_NUM_THREADS / the CPUs).
 // --torch-modules times the AR steps and refinement passes through the torch modules instead
-// of the raw-buffer path (transformer_step.cpp), for an A/B in one run.
+// of the raw-buffer path (transformer_step.cpp), for an A/B in one run. BIPO_DENSE=blas in the
+// environment makes the raw path's Linear layers call OpenBLAS instead of the AVX2 kernel of
+// bipo/dense.h (the header line says which ran), for the same kind of A/B. --floors first
+// measures this machine's read bandwidth and GEMM rate on the part threads and prints the
+// floors of the AR phase (memory-bound) and of the refinement (compute-bound) from them.
 #include <torch/torch.h>
 
 #include <sys/resource.h>
@@ -23,7 +27,10 @@
 #include <cstdlib>
 #include <cstring>
 #include <string>
+#include <thread>
+#include <vector>
 
+#include "bipo/dense.h"
 #include "bipo/edit.h"
 #include "bipo/generate.h"
 #include "bipo/threads.h"
@@ -48,6 +55,52 @@ double best_of(int repeat, F&& f) {
   return best;
 }
 
+// The floors of this machine that the timings are read against (docs/performance.md):
+// the read bandwidth of `threads` threads streaming a 512 MiB buffer, and the GEMM rate of
+// OpenBLAS on `threads` threads (1024^3 sgemm through torch::mm), both best of 3.
+void print_floors(const TransformerConfig& c, int threads) {
+  const size_t n = size_t{128} << 20;  // floats: 512 MiB
+  std::vector<float> buf(n, 1.0f);
+  std::vector<double> sums(static_cast<size_t>(threads));
+  const double read_ms = best_of(3, [&] {
+    std::vector<std::thread> ts;
+    for (int t = 0; t < threads; ++t)
+      ts.emplace_back([&, t] {
+        const size_t b = n / threads * t, e = t + 1 == threads ? n : n / threads * (t + 1);
+        float a0 = 0, a1 = 0, a2 = 0, a3 = 0, a4 = 0, a5 = 0, a6 = 0, a7 = 0;
+        for (size_t i = b; i + 8 <= e; i += 8) {
+          a0 += buf[i], a1 += buf[i + 1], a2 += buf[i + 2], a3 += buf[i + 3];
+          a4 += buf[i + 4], a5 += buf[i + 5], a6 += buf[i + 6], a7 += buf[i + 7];
+        }
+        sums[static_cast<size_t>(t)] = double(a0 + a1 + a2 + a3 + a4 + a5 + a6 + a7);
+      });
+    for (auto& t : ts) t.join();
+  });
+  const double gbs = double(n) * sizeof(float) / (read_ms * 1e6);
+  const int before = blas_threads();
+  set_blas_threads(threads);
+  const auto a = torch::randn({1024, 1024}), b = torch::randn({1024, 1024});
+  torch::mm(a, b);
+  const double mm_ms = best_of(3, [&] { torch::mm(a, b); });
+  set_blas_threads(before);
+  const double gflops = 2.0 * 1024 * 1024 * 1024 / (mm_ms * 1e6);
+  // The work: every Linear weight per part (the fuse MLP in layers 1.., the block, the head);
+  // an AR step reads all of them once, a refinement pass multiplies T2 = block + 1 rows by them
+  // and adds the attention's 2 x T2^2 x C multiply-adds per part and layer.
+  const double C = double(c.embed_dim), L = double(c.num_layers), T2 = double(c.block_size + 1);
+  const double per_layer = 4 * C * C + 2 * double(c.fc_rate) * C * C;
+  const double fuse = c.use_fuse ? double(c.fuse_in()) * double(c.fuse_hidden()) + double(c.fuse_hidden()) * C : 0.0;
+  const double linear = kNumParts * (L * per_layer + (L - 1) * fuse + C * kNumClasses);
+  const double pass_gflop = (2 * T2 * linear + kNumParts * L * 4 * T2 * T2 * C) / 1e9;
+  const double ar_gb = double(c.block_size) * linear * sizeof(float) / 1e9;
+  std::printf("  floors: %d-thread read %.1f GB/s, %d-thread GEMM %.1f GFLOP/s (checksum %.0f)\n", threads, gbs,
+              threads, gflops, sums[0]);
+  std::printf("  floor AR phase (%ld steps x %.0f MB of weights) %.0f ms; refinement (%ld passes x %.1f GFLOP) %.0f ms\n",
+              (long)c.block_size, linear * sizeof(float) / 1e6, ar_gb / gbs * 1e3, (long)c.max_tokens() / 2,
+              pass_gflop, double(c.max_tokens() / 2) * pass_gflop / gflops * 1e3);
+  std::fflush(stdout);
+}
+
 long minor_faults() {
   rusage u{};
   getrusage(RUSAGE_SELF, &u);
@@ -60,7 +113,7 @@ int main(int argc, char** argv) {
   std::string config = "small";
   int64_t batch = 1, passes = 25, steps = 51, fast_passes = 5;
   int threads = 0, repeat = 1, part_pool = 0;
-  bool keep_memory = true, gemm = false, recompute = true, raw = true;
+  bool keep_memory = true, gemm = false, recompute = true, raw = true, floors = false;
   for (int i = 1; i < argc; ++i) {
     auto next = [&]() -> const char* {
       if (i + 1 >= argc) {
@@ -81,6 +134,7 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--no-recompute")) recompute = false;  // skip the official AR path
     else if (!std::strcmp(argv[i], "--part-threads")) part_pool = std::atoi(next());
     else if (!std::strcmp(argv[i], "--torch-modules")) raw = false;
+    else if (!std::strcmp(argv[i], "--floors")) floors = true;
     else {
       std::fprintf(stderr, "bench_generate_torch: unknown argument '%s'\n", argv[i]);
       return 2;
@@ -110,11 +164,12 @@ int main(int argc, char** argv) {
   const auto clip = torch::randn({batch, cfg.clip_dim});
   const char* blas = std::getenv("OPENBLAS_NUM_THREADS");
   std::printf("config %s (6 x %ld, %ld layers, %ld heads), batch %ld, torch threads %d, OPENBLAS_NUM_THREADS %s "
-              "(OpenBLAS reports %d), part threads %d, %s, malloc %s\n",
+              "(OpenBLAS reports %d), part threads %d, %s (dense: %s), malloc %s\n",
               config.c_str(), (long)cfg.embed_dim, (long)cfg.num_layers, (long)cfg.n_head, (long)batch,
               torch::get_num_threads(), blas ? blas : "(unset)", blas_threads(), part_threads(),
-              raw ? "raw inference path" : "torch modules", keep_memory ? "keep freed memory" : "default");
+              raw ? "raw inference path" : "torch modules", bipo::dense_backend(), keep_memory ? "keep freed memory" : "default");
   const int64_t T = cfg.max_tokens();
+  if (floors) print_floors(cfg, part_threads());
   if (gemm) {
     // Six per-part Linear layers vs one stacked baddbmm over [6, N, in] x [6, in, out], at the
     // row counts of the AR step (B), a refinement pass (52 B) and the shapes of the block MLP and

@@ -37,7 +37,8 @@ ms() {  # ms FILE LABEL: the ms/motion of the line starting with LABEL
 }
 
 echo "speed_table.sh: ours, batch 1 (best of $repeat)" >&2
-/usr/bin/time -v "$bin/bench_generate_torch" --config "$config" --batch 1 --repeat "$repeat" --no-recompute > "$log/ours1.txt" 2> "$log/ours1.time"
+/usr/bin/time -v "$bin/bench_generate_torch" --config "$config" --batch 1 --repeat "$repeat" --no-recompute --floors \
+  > "$log/ours1.txt" 2> "$log/ours1.time"
 echo "speed_table.sh: ours, batch $batch ($passes refinement passes, scaled to 25)" >&2
 "$bin/bench_generate_torch" --config "$config" --batch "$batch" --passes "$passes" --no-recompute > "$log/oursB.txt"
 
@@ -67,6 +68,19 @@ frefB=$(ms "$log/oursB.txt" "refinement (--refine-passes")
 genB=$(awk -v a="$arB" -v r="$refB" 'BEGIN { print a + r }')
 fastB=$(awk -v a="$arB" -v r="$frefB" 'BEGIN { print a + r }')
 rss=$(sed -n 's/.*Maximum resident set size (kbytes): //p' "$log/ours1.time")
+# The floors, measured on this machine by the batch-1 run (bench_generate_torch --floors).
+fl=$(grep '^  floors:' "$log/ours1.txt")
+read_gbs=$(echo "$fl" | sed -n 's/.*-thread read \([0-9.]*\) GB\/s.*/\1/p')
+gemm=$(echo "$fl" | sed -n 's/.*-thread GEMM \([0-9.]*\) GFLOP\/s.*/\1/p')
+fw=$(grep '^  floor AR phase' "$log/ours1.txt")
+weights_mb=$(echo "$fw" | sed -n 's/.* x \([0-9.]*\) MB of weights.*/\1/p')
+ar_floor=$(echo "$fw" | sed -n 's/.*of weights) \([0-9.]*\) ms;.*/\1/p')
+pass_gf=$(echo "$fw" | sed -n 's/.*passes x \([0-9.]*\) GFLOP.*/\1/p')
+ref_floor=$(echo "$fw" | sed -n 's/.*GFLOP) \([0-9.]*\) ms$/\1/p')
+gen_floor=$(awk -v a="$ar_floor" -v r="$ref_floor" 'BEGIN { printf "%.0f", a + r }')
+# Per motion at batch B the AR steps are GEMMs too: 51 steps x 2 x the weights' elements, plus 25 passes.
+motion_gf=$(awk -v w="$weights_mb" -v p="$pass_gf" 'BEGIN { printf "%.0f", 51 * 2 * w * 1e6 / 4 / 1e9 + 25 * p }')
+motionB_floor=$(awk -v g="$motion_gf" -v r="$gemm" 'BEGIN { printf "%.0f", g / r * 1000 }')
 
 echo
 head -n 1 "$log/ours1.txt"
@@ -74,12 +88,13 @@ echo "machine: $(nproc) cores, $(sed -n 's/^model name[[:space:]]*: //p' /proc/c
 echo
 echo "| work | official | ours | official / ours | floor here |"
 echo "|---|---|---|---|---|"
-echo "| generate, batch 1 (exact) | ${o1:+$o1 s} | $(s "$gen1") (AR $(s "$ar1"), refinement $(s "$ref1")) | $(ratio "$o1" "$gen1") | ~4.5 s (AR ~1.6 s memory-bound, refinement ~2.9 s compute-bound) |"
-echo "| generate, batch $batch (exact), per motion | ${oB:+$oB s} | $(s "$genB") (AR $(s "$arB"), refinement $(s "$refB"), est. from $passes passes) | $(ratio "$oB" "$genB") | ~3.0 s (449 GFLOP at ~150 GFLOP/s) |"
+echo "| generate, batch 1 (exact) | ${o1:+$o1 s} | $(s "$gen1") (AR $(s "$ar1"), refinement $(s "$ref1")) | $(ratio "$o1" "$gen1") | ~$(s "$gen_floor") (AR ~$(s "$ar_floor") memory-bound, refinement ~$(s "$ref_floor") compute-bound) |"
+echo "| generate, batch $batch (exact), per motion | ${oB:+$oB s} | $(s "$genB") (AR $(s "$arB"), refinement $(s "$refB"), est. from $passes passes) | $(ratio "$oB" "$genB") | ~$(s "$motionB_floor") ($motion_gf GFLOP at ~$gemm GFLOP/s) |"
 echo "| generate, batch 1, --refine-passes 5 (not exact) | | $(s "$fast1") (refinement $(s "$fref1"), $(awk -v a="$ref1" -v b="$fref1" 'BEGIN { printf "%.1fx", a / b }') faster) | $(ratio "$o1" "$fast1") | |"
 echo "| generate, batch $batch, --refine-passes 5, per motion | | $(s "$fastB") (refinement $(s "$frefB")) | $(ratio "$oB" "$fastB") | |"
 echo "| inpaint (middle 50% of 49 tokens), batch 1 | | $(s "$inp1") | | |"
 echo "| edit arms over 10 tokens, batch 1 | | $(s "$arm1") | | |"
 echo
+echo "Floors measured in the batch-1 run: ${fl#  floors: } (on the part threads); ${weights_mb} MB of Linear weights, $pass_gf GFLOP per refinement pass."
 echo "Peak RSS of the batch-1 run (all of it, weights 664 MB): $((rss / 1024)) MB."
 echo "Raw outputs: $log"

@@ -1,8 +1,8 @@
-// The KV-cached AR step of inference on raw buffers: one BLAS matrix-vector (batch 1) or
-// matrix-matrix call per Linear layer, LayerNorm, softmax and the residual adds as plain loops,
+// The KV-cached AR step of inference on raw buffers: one dense_forward call (bipo/dense.h:
+// an AVX2 kernel, else BLAS) per Linear layer, LayerNorm, softmax and the residual adds as plain loops,
 // every buffer allocated once per cache (KvCache::work). A step of the torch path ran about 55
 // operator calls per part and layer, about 5 us each here, which was a third of the step at
-// the paper size; this path makes 8 BLAS calls and 4 GELU calls per part and layer instead.
+// the paper size; this path makes 8 dense calls and 4 GELU calls per part and layer instead.
 // Spec: shared/reference/bipo-model.md §3; the torch path in transformer.cpp is the reference
 // (tests/bipo/threads_test.cpp and the parity tests compare them).
 #include <dlfcn.h>
@@ -15,6 +15,7 @@
 #include <limits>
 #include <mutex>
 
+#include "bipo/dense.h"
 #include "bipo/error.h"
 #include "bipo/threads.h"
 #include "bipo/transformer.h"
@@ -45,19 +46,7 @@ const BlasCalls& blas_calls() {
 
 // y[r, :] = W x[r, :] + bias for r < rows; W row-major [out, in]; x [rows, in]; y [rows, out].
 void dense(const float* w, const float* bias, const float* x, float* y, int rows, int in, int out) {
-  const auto& b = blas_calls();
-  const float one = 1.0f, zero = 0.0f;
-  const float beta = bias ? 1.0f : 0.0f;
-  if (bias)
-    for (int r = 0; r < rows; ++r) std::memcpy(y + static_cast<size_t>(r) * out, bias, sizeof(float) * out);
-  if (rows == 1) {
-    // Row-major W [out, in] is column-major [in, out]: y = W^T(col) x.
-    const int inc = 1;
-    b.gemv("T", &in, &out, &one, w, &in, x, &inc, &beta, y, &inc);
-  } else {
-    // Column-major: Y^T [out, rows] = W^T(col) [out, in] * X^T [in, rows].
-    b.gemm("T", "N", &out, &rows, &in, &one, w, &in, x, &in, bias ? &one : &zero, y, &out);
-  }
+  dense_forward(w, bias, x, y, rows, in, out);
 }
 
 // LayerNorm over the last dim (eps 1e-5, biased variance), as torch computes it in float.
