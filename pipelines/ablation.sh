@@ -51,12 +51,15 @@ train() {  # name flags...
   out=$(output_of "$name")
   [ -f "$out" ] && return 0
   mkdir -p "$work/bipo_$name"
+  # An interrupted run continues exactly from its last saved state (every 500 iterations).
+  local resume=()
+  [ -f "$work/bipo_$name/last.state" ] && resume=(--resume) && echo "ablation.sh: resuming $work/bipo_$name" >&2
   "${launch[@]}" "$bin/motion-train-bipo" "$data" --split train --tokenizer "$models/tokenizer.tok" --text-encoder builtin \
     -o "$out" --run "$work/bipo_$name" --cache-dir "$work/cache" \
     --embed-dim "${BIPO_DIM:-64}" --layers "${BIPO_LAYERS:-2}" --heads "${BIPO_HEADS:-4}" \
     --iters "${BIPO_ITERS:-1200}" --batch "${BIPO_BATCH:-32}" --lr 1e-3 --milestones 900 --gamma 0.2 \
-    --save-every 500 --eval-every 500 --val-items 150 --threads 1 --seed 1 --log-level warn "$@" \
-    > "$work/bipo_$name/train.log" 2>&1
+    --save-every 500 --eval-every 500 --val-items 150 --threads 1 --seed 1 --log-level warn "${resume[@]}" "$@" \
+    >> "$work/bipo_$name/train.log" 2>&1
   echo "ablation.sh: trained $name" >&2
 }
 

@@ -17,12 +17,18 @@
 # Environment (the defaults are what made the shipped files):
 #   BIPO_BUILD    CMake build folder with bin/ (default: build)
 #   TEXT_EPOCHS   20      VQ_ITERS 1700    VQ_WARMUP 300    VQ_BATCH 64    EVAL_ITERS 1000
+#   VQ_MILESTONES 3000 (post-warm-up lr decay points, comma-separated)    VQ_GAMMA 0.05
 #   BIPO_ITERS    1200    BIPO_BATCH 32    BIPO_DIM 64    BIPO_LAYERS 2    BIPO_HEADS 4
 #   THREADS       2 (torch threads per job)
 #   RANKS         1: with N > 1, every trainer runs data-parallel as N processes of one thread
 #                 each (scripts/dist_local.sh; docs/distributed.md), the same training as one
 #                 process (the evaluator's dropout aside)
-# Each step is skipped when its output exists; delete the file to redo it.
+#   STEPS         "text vq eval bipo": the steps to run, in this order (e.g. STEPS=vq trains only
+#                 the tokenizer)
+# Each step is skipped when its output exists; delete the file to redo it. An interrupted run
+# continues exactly where it stopped: the tokenizer and transformer runs save their state every
+# 500 iterations (VQ_EVAL_EVERY for the tokenizer), and a rerun of this script passes --resume to a run
+# folder that has one (the same recipe is then read back from it).
 set -euo pipefail
 
 here=$(cd "$(dirname "$0")/.." && pwd)
@@ -53,24 +59,32 @@ if [ ! -f "$data/train.txt" ]; then
   BIPO_BUILD=$build "$here/pipelines/build_synthetic.sh" "$data"
 fi
 
-if [ ! -f "$models/builtin_text.safetensors" ]; then
+steps=" ${STEPS:-text vq eval bipo} "
+step() { [[ $steps == *" $1 "* ]]; }
+
+if step text && [ ! -f "$models/builtin_text.safetensors" ]; then
   "${launch[@]}" "$bin/motion-train-text" --data "$data" -o "$models/builtin_text.safetensors" \
     --epochs "${TEXT_EPOCHS:-20}" --seed 0 --threads 1
 fi
 
-if [ ! -f "$models/tokenizer.tok" ]; then
+if step vq && [ ! -f "$models/tokenizer.tok" ]; then
+  resume=()
+  [ -f "$work/vq/last.state" ] && resume=(--resume) && echo "train_default.sh: resuming $work/vq" >&2
   "${launch[@]}" "$bin/motion-train-vq" "$data" -o "$work/vq" --root-width 32 --width 64 --batch "${VQ_BATCH:-64}" \
-    --warmup "${VQ_WARMUP:-300}" --iters "${VQ_ITERS:-1700}" --milestones 3000 --eval-every 500 --val-clips 150 \
-    --threads "$vq_threads" --seed 1
+    --warmup "${VQ_WARMUP:-300}" --iters "${VQ_ITERS:-1700}" --milestones "${VQ_MILESTONES:-3000}" \
+    --gamma "${VQ_GAMMA:-0.05}" --eval-every "${VQ_EVAL_EVERY:-500}" --val-clips 150 \
+    --threads "$vq_threads" --seed 1 "${resume[@]}"
   cp "$work/vq/best.tok" "$models/tokenizer.tok"
 fi
 
-if [ ! -f "$models/evaluator.safetensors" ]; then
+if step eval && [ ! -f "$models/evaluator.safetensors" ]; then
   OMP_NUM_THREADS=$vq_threads "${launch[@]}" "$bin/motion-train-eval" --data "$data" -o "$models/evaluator.safetensors" \
     --size small --seed 123 --decomp-iters "${EVAL_ITERS:-1000}" --match-iters "${EVAL_ITERS:-1000}"
 fi
 
 # The +BA +PO run of the ablation (same flags, one torch thread, run folder $work/bipo_ba_po).
-BIPO_BUILD=$build "$here/pipelines/ablation.sh" "$work" "$models" ba_po
+if step bipo; then
+  BIPO_BUILD=$build "$here/pipelines/ablation.sh" "$work" "$models" ba_po
+fi
 ls -la "$models" >&2
 echo "train_default.sh: the default stack is in $models" >&2
