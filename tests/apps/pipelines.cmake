@@ -55,6 +55,46 @@ bipo_app_test(pipelines/train_default_tiny COMMAND ${CASE} ok [=[
   BIPO_MODELS_DIR=$TMP/m motion-generate --text "a person walks" --seed 1 | motion-info - | grep -F '"a person walks"'
 ]=])
 
+# An interrupted pipelines/train_default.sh continues where it stopped: the tokenizer step is
+# killed (-9, the script and the trainer) right after its first saved state, and the rerun
+# resumes it (--resume) to the same tokenizer, byte for byte, as a run that was never stopped.
+bipo_app_test(pipelines/train_default_resume COMMAND ${CASE} ok [=[
+  need motion-synth motion-train-vq
+  mkdir -p $TMP/w
+  motion-synth --small -q -o $TMP/w/synthetic
+  bin=$(dirname "$(command -v motion-synth)")
+  export BIPO_BUILD=$(dirname "$bin") STEPS=vq VQ_ITERS=12 VQ_WARMUP=1 VQ_BATCH=4 VQ_EVAL_EVERY=1 THREADS=1
+  # The same paths for both runs: the tokenizer records its data folder.
+  $BIPO_SOURCE_DIR/pipelines/train_default.sh $TMP/w $TMP/m 2>$TMP/a.err
+  mv $TMP/m/tokenizer.tok $TMP/ref.tok
+  mv $TMP/w/vq/log.csv $TMP/ref.csv
+  rm -r $TMP/w/vq
+  setsid $BIPO_SOURCE_DIR/pipelines/train_default.sh $TMP/w $TMP/m 2>$TMP/b1.err & pid=$!
+  n=0
+  until [ -f $TMP/w/vq/last.state ]
+  do
+    n=$((n + 1))
+    if [ $n -gt 1200 ]
+    then
+      echo "FAIL: no saved state after 120 s"
+      cat $TMP/b1.err
+      exit 1
+    fi
+    sleep 0.1
+  done
+  kill -KILL -$pid
+  wait $pid && exit 1 || true
+  if [ -f $TMP/m/tokenizer.tok ]
+  then
+    echo "FAIL: the run finished before it was killed"
+    exit 1
+  fi
+  $BIPO_SOURCE_DIR/pipelines/train_default.sh $TMP/w $TMP/m 2>$TMP/b2.err
+  grep -F "train_default.sh: resuming $TMP/w/vq" $TMP/b2.err
+  cmp $TMP/ref.tok $TMP/m/tokenizer.tok
+  cmp $TMP/ref.csv $TMP/w/vq/log.csv
+]=])
+
 # pipelines/quality_report.sh on two prompts (one walk, one jog) with the shipped model: the tables
 # of docs/default-model.md "Motion quality after decoding", one row per family and the total.
 bipo_app_test(pipelines/quality_report_two_clips COMMAND ${CASE} ok [=[
