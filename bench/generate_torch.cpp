@@ -3,6 +3,7 @@
 //   bench_generate_torch [--config paper|small|default] [--batch B] [--threads N] [--passes K]
 //                        [--steps S] [--repeat R] [--default-malloc] [--gemm] [--refine-passes K]
 //                        [--no-recompute] [--part-threads N] [--torch-modules] [--floors]
+//                        [--only-floors]
 //
 // Reports ms per batch and per motion for: the AR phase with the KV cache, the AR phase
 // recomputing the prefix (the official code path), the refinement, a full generation with and
@@ -17,7 +18,8 @@
 // environment makes the raw path's Linear layers call OpenBLAS instead of the AVX2 kernel of
 // bipo/dense.h (the header line says which ran), for the same kind of A/B. --floors first
 // measures this machine's read bandwidth and GEMM rate on the part threads and prints the
-// floors of the AR phase (memory-bound) and of the refinement (compute-bound) from them.
+// floors of the AR phase (memory-bound) and of the refinement (compute-bound) from them; its
+// 512 MiB read buffer counts in the peak RSS, so --only-floors prints them and exits.
 #include <torch/torch.h>
 
 #include <sys/resource.h>
@@ -113,7 +115,7 @@ int main(int argc, char** argv) {
   std::string config = "small";
   int64_t batch = 1, passes = 25, steps = 51, fast_passes = 5;
   int threads = 0, repeat = 1, part_pool = 0;
-  bool keep_memory = true, gemm = false, recompute = true, raw = true, floors = false;
+  bool keep_memory = true, gemm = false, recompute = true, raw = true, floors = false, only_floors = false;
   for (int i = 1; i < argc; ++i) {
     auto next = [&]() -> const char* {
       if (i + 1 >= argc) {
@@ -135,6 +137,7 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--part-threads")) part_pool = std::atoi(next());
     else if (!std::strcmp(argv[i], "--torch-modules")) raw = false;
     else if (!std::strcmp(argv[i], "--floors")) floors = true;
+    else if (!std::strcmp(argv[i], "--only-floors")) floors = only_floors = true;
     else {
       std::fprintf(stderr, "bench_generate_torch: unknown argument '%s'\n", argv[i]);
       return 2;
@@ -170,6 +173,7 @@ int main(int argc, char** argv) {
               raw ? "raw inference path" : "torch modules", bipo::dense_backend(), keep_memory ? "keep freed memory" : "default");
   const int64_t T = cfg.max_tokens();
   if (floors) print_floors(cfg, part_threads());
+  if (only_floors) return 0;
   if (gemm) {
     // Six per-part Linear layers vs one stacked baddbmm over [6, N, in] x [6, in, out], at the
     // row counts of the AR step (B), a refinement pass (52 B) and the shapes of the block MLP and

@@ -3,7 +3,8 @@
 # heads, random weights), ours and, when a copy of the official code and Debian's python3-torch
 # are present, the official sample_batch (../shared/bench/official_gen_timing.py, used as it is),
 # back to back in the same run and with the same allocator settings. Prints one markdown table with
-# the ratios, and the floors of docs/performance.md next to the times.
+# the ratios, and next to the times the floors of this machine, measured first (read bandwidth
+# and GEMM rate on the part threads: bench_generate_torch --only-floors).
 #
 #   bench/speed_table.sh [OFFICIAL_SRC_DIR]
 #   env: BIPO_BUILD (build), OFFICIAL (the fetched seoneun/BiPO; or the argument),
@@ -37,7 +38,9 @@ ms() {  # ms FILE LABEL: the ms/motion of the line starting with LABEL
 }
 
 echo "speed_table.sh: ours, batch 1 (best of $repeat)" >&2
-/usr/bin/time -v "$bin/bench_generate_torch" --config "$config" --batch 1 --repeat "$repeat" --no-recompute --floors \
+# The floors in a process of their own: their 512 MiB read buffer would count in the peak RSS.
+"$bin/bench_generate_torch" --config "$config" --only-floors > "$log/floors.txt"
+/usr/bin/time -v "$bin/bench_generate_torch" --config "$config" --batch 1 --repeat "$repeat" --no-recompute \
   > "$log/ours1.txt" 2> "$log/ours1.time"
 echo "speed_table.sh: ours, batch $batch ($passes refinement passes, scaled to 25)" >&2
 "$bin/bench_generate_torch" --config "$config" --batch "$batch" --passes "$passes" --no-recompute > "$log/oursB.txt"
@@ -68,11 +71,11 @@ frefB=$(ms "$log/oursB.txt" "refinement (--refine-passes")
 genB=$(awk -v a="$arB" -v r="$refB" 'BEGIN { print a + r }')
 fastB=$(awk -v a="$arB" -v r="$frefB" 'BEGIN { print a + r }')
 rss=$(sed -n 's/.*Maximum resident set size (kbytes): //p' "$log/ours1.time")
-# The floors, measured on this machine by the batch-1 run (bench_generate_torch --floors).
-fl=$(grep '^  floors:' "$log/ours1.txt")
+# The floors, measured on this machine before the runs (bench_generate_torch --only-floors).
+fl=$(grep '^  floors:' "$log/floors.txt")
 read_gbs=$(echo "$fl" | sed -n 's/.*-thread read \([0-9.]*\) GB\/s.*/\1/p')
 gemm=$(echo "$fl" | sed -n 's/.*-thread GEMM \([0-9.]*\) GFLOP\/s.*/\1/p')
-fw=$(grep '^  floor AR phase' "$log/ours1.txt")
+fw=$(grep '^  floor AR phase' "$log/floors.txt")
 weights_mb=$(echo "$fw" | sed -n 's/.* x \([0-9.]*\) MB of weights.*/\1/p')
 ar_floor=$(echo "$fw" | sed -n 's/.*of weights) \([0-9.]*\) ms;.*/\1/p')
 pass_gf=$(echo "$fw" | sed -n 's/.*passes x \([0-9.]*\) GFLOP.*/\1/p')
@@ -95,6 +98,6 @@ echo "| generate, batch $batch, --refine-passes 5, per motion | | $(s "$fastB") 
 echo "| inpaint (middle 50% of 49 tokens), batch 1 | | $(s "$inp1") | | |"
 echo "| edit arms over 10 tokens, batch 1 | | $(s "$arm1") | | |"
 echo
-echo "Floors measured in the batch-1 run: ${fl#  floors: } (on the part threads); ${weights_mb} MB of Linear weights, $pass_gf GFLOP per refinement pass."
+echo "Floors measured before the runs: ${fl#  floors: } (on the part threads); ${weights_mb} MB of Linear weights, $pass_gf GFLOP per refinement pass."
 echo "Peak RSS of the batch-1 run (all of it, weights 664 MB): $((rss / 1024)) MB."
 echo "Raw outputs: $log"
