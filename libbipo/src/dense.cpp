@@ -2,7 +2,6 @@
 // place, and the BLAS fallback. See bipo/dense.h for the summation order and what it gives.
 #include "bipo/dense.h"
 
-#include <dlfcn.h>
 #include <fmt/format.h>
 #include <immintrin.h>
 
@@ -12,6 +11,7 @@
 #include <string>
 
 #include "bipo/error.h"
+#include "blas_symbol.h"
 
 namespace bipo {
 
@@ -19,22 +19,10 @@ namespace {
 
 using Sgemv = void (*)(const char*, const int*, const int*, const float*, const float*, const int*, const float*,
                        const int*, const float*, float*, const int*);
-using Sgemm = void (*)(const char*, const char*, const int*, const int*, const int*, const float*, const float*,
-                       const int*, const float*, const int*, const float*, float*, const int*);
 
-struct Blas {
-  Sgemv gemv = nullptr;
-  Sgemm gemm = nullptr;
-  Blas() {
-    // The Fortran BLAS that libtorch links (libblas.so.3, OpenBLAS here), resolved at run time.
-    gemv = reinterpret_cast<Sgemv>(dlsym(RTLD_DEFAULT, "sgemv_"));
-    gemm = reinterpret_cast<Sgemm>(dlsym(RTLD_DEFAULT, "sgemm_"));
-  }
-};
-
-const Blas& blas() {
-  static const Blas b;
-  return b;
+Sgemv blas_sgemv() {
+  static const auto f = blas_symbol<Sgemv>("sgemv_");
+  return f;
 }
 
 #define BIPO_AVX2 __attribute__((target("avx2,fma")))
@@ -170,7 +158,12 @@ bool dense_avx2_supported() {
   return ok;
 }
 
-bool dense_blas_available() { return blas().gemv && blas().gemm; }
+bool dense_blas_available() { return blas_sgemv() && blas_sgemm(); }
+
+BlasSgemm blas_sgemm() {
+  static const auto f = blas_symbol<BlasSgemm>("sgemm_");
+  return f;
+}
 
 const char* dense_backend() {
   switch (backend()) {
@@ -192,8 +185,9 @@ void dense_avx2(const float* w, const float* bias, const float* x, float* y, int
 }
 
 void dense_blas(const float* w, const float* bias, const float* x, float* y, int rows, int in, int out) {
-  const auto& b = blas();
-  if (!b.gemv || !b.gemm) throw Error("dense: no BLAS sgemm_/sgemv_ in this process");
+  const Sgemv gemv = blas_sgemv();
+  const BlasSgemm gemm = blas_sgemm();
+  if (!gemv || !gemm) throw Error("dense: no BLAS sgemm_/sgemv_ in this process");
   if (rows <= 0 || out <= 0) return;
   const float one = 1.0f, zero = 0.0f;
   const float beta = bias ? 1.0f : 0.0f;
@@ -206,10 +200,10 @@ void dense_blas(const float* w, const float* bias, const float* x, float* y, int
   if (rows == 1) {
     // Row-major W [out, in] is column-major [in, out]: y = W^T(col) x.
     const int inc = 1;
-    b.gemv("T", &in, &out, &one, w, &in, x, &inc, &beta, y, &inc);
+    gemv("T", &in, &out, &one, w, &in, x, &inc, &beta, y, &inc);
   } else {
     // Column-major: Y^T [out, rows] = W^T(col) [out, in] * X^T [in, rows].
-    b.gemm("T", "N", &out, &rows, &in, &one, w, &in, x, &in, bias ? &one : &zero, y, &out);
+    gemm("T", "N", &out, &rows, &in, &one, w, &in, x, &in, bias ? &one : &zero, y, &out);
   }
 }
 

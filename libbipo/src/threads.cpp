@@ -3,7 +3,6 @@
 #include <ATen/Parallel.h>
 #include <c10/core/GradMode.h>
 #include <c10/core/InferenceMode.h>
-#include <dlfcn.h>
 #include <fmt/format.h>
 #include <sched.h>
 
@@ -16,6 +15,7 @@
 #include <vector>
 
 #include "bipo/error.h"
+#include "blas_symbol.h"
 
 namespace bipo {
 
@@ -24,20 +24,14 @@ namespace {
 using SetThreads = void (*)(int);
 using GetThreads = int (*)();
 
-struct Blas {
-  SetThreads set = nullptr;
-  GetThreads get = nullptr;
-  Blas() {
-    // Resolved at run time: the BLAS behind libtorch is whichever libblas.so.3 the system
-    // selects, and only OpenBLAS has these.
-    set = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"));
-    get = reinterpret_cast<GetThreads>(dlsym(RTLD_DEFAULT, "openblas_get_num_threads"));
-  }
-};
-
-const Blas& blas() {
-  static const Blas b;
-  return b;
+// OpenBLAS's own thread-count functions (only OpenBLAS has them).
+SetThreads openblas_set() {
+  static const auto f = blas_symbol<SetThreads>("openblas_set_num_threads");
+  return f;
+}
+GetThreads openblas_get() {
+  static const auto f = blas_symbol<GetThreads>("openblas_get_num_threads");
+  return f;
 }
 
 int env_threads(const char* name) {
@@ -182,10 +176,10 @@ void set_part_threads(int n) {
   if (pool().threads() != n) pool().resize(n);
 }
 
-int blas_threads() { return blas().get ? blas().get() : 0; }
+int blas_threads() { return openblas_get() ? openblas_get()() : 0; }
 
 void set_blas_threads(int n) {
-  if (blas().set && n > 0) blas().set(n);
+  if (openblas_set() && n > 0) openblas_set()(n);
 }
 
 void parallel_parts(int n, const std::function<void(int)>& f) {

@@ -5,7 +5,6 @@
 // the paper size; this path makes 8 dense calls and 4 GELU calls per part and layer instead.
 // Spec: shared/reference/bipo-model.md §3; the torch path in transformer.cpp is the reference
 // (tests/bipo/threads_test.cpp and the parity tests compare them).
-#include <dlfcn.h>
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -23,26 +22,6 @@
 namespace bipo {
 
 namespace {
-
-using Sgemv = void (*)(const char*, const int*, const int*, const float*, const float*, const int*, const float*,
-                       const int*, const float*, float*, const int*);
-using Sgemm = void (*)(const char*, const char*, const int*, const int*, const int*, const float*, const float*,
-                       const int*, const float*, const int*, const float*, float*, const int*);
-
-struct BlasCalls {
-  Sgemv gemv = nullptr;
-  Sgemm gemm = nullptr;
-  BlasCalls() {
-    // The Fortran BLAS that libtorch links (libblas.so.3, OpenBLAS here), resolved at run time.
-    gemv = reinterpret_cast<Sgemv>(dlsym(RTLD_DEFAULT, "sgemv_"));
-    gemm = reinterpret_cast<Sgemm>(dlsym(RTLD_DEFAULT, "sgemm_"));
-  }
-};
-
-const BlasCalls& blas_calls() {
-  static const BlasCalls b;
-  return b;
-}
 
 // y[r, :] = W x[r, :] + bias for r < rows; W row-major [out, in]; x [rows, in]; y [rows, out].
 void dense(const float* w, const float* bias, const float* x, float* y, int rows, int in, int out) {
@@ -146,14 +125,14 @@ struct StepWorkspace {
 };
 
 bool BipoTransformerImpl::raw_usable() const {
-  if (!blas_calls().gemv || !blas_calls().gemm || c10::GradMode::is_enabled()) return false;
+  if (!dense_blas_available() || c10::GradMode::is_enabled()) return false;
   for (const auto& p : parameters())
     if (!usable(p)) return false;
   return true;
 }
 
 std::shared_ptr<StepWorkspace> BipoTransformerImpl::make_step_workspace(int64_t batch) const {
-  if (!blas_calls().gemv || !blas_calls().gemm) return nullptr;
+  if (!dense_blas_available()) return nullptr;
   for (const auto& p : parameters())
     if (!usable(p)) return nullptr;
   const auto& c = config_;
@@ -347,15 +326,15 @@ void masked_softmax(float* s, const float* mask, int rows, int n) {
 // stride C) of one sequence; mask [nq, T] additive; y [nq, C] (row stride ldy).
 void attend(const float* q, int ldq, const float* k, const float* v, const float* mask, float* y, int ldy, int nq,
             int T, int C, int H, float scale, float* scores) {
-  const auto& b = blas_calls();
+  const BlasSgemm gemm = blas_sgemm();
   const int hs = C / H;
   const float one = 1.0f, zero = 0.0f;
   for (int h = 0; h < H; ++h) {
     // scores [nq, T] row-major = column-major [T, nq] = K_h Q_h^T.
-    b.gemm("T", "N", &T, &nq, &hs, &scale, k + h * hs, &C, q + h * hs, &ldq, &zero, scores, &T);
+    gemm("T", "N", &T, &nq, &hs, &scale, k + h * hs, &C, q + h * hs, &ldq, &zero, scores, &T);
     masked_softmax(scores, mask, nq, T);
     // y_h [nq, hs] row-major = column-major [hs, nq] = V_h^T(col) P^T.
-    b.gemm("N", "N", &hs, &nq, &T, &one, v + h * hs, &C, scores, &T, &zero, y + h * hs, &ldy);
+    gemm("N", "N", &hs, &nq, &T, &one, v + h * hs, &C, scores, &T, &zero, y + h * hs, &ldy);
   }
 }
 

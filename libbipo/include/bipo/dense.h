@@ -49,4 +49,11 @@ void dense_blas(const float* w, const float* bias, const float* x, float* y, int
 bool dense_avx2_supported();
 bool dense_blas_available();
 
+// The Fortran BLAS sgemm_ that libtorch links (OpenBLAS here), resolved at run time; null where
+// the process has none. The raw paths' attention calls it directly.
+using BlasSgemm = void (*)(const char* transa, const char* transb, const int* m, const int* n, const int* k,
+                           const float* alpha, const float* a, const int* lda, const float* b, const int* ldb,
+                           const float* beta, float* c, const int* ldc);
+BlasSgemm blas_sgemm();
+
 }  // namespace bipo
