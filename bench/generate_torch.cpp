@@ -60,7 +60,8 @@ double best_of(int repeat, F&& f) {
 // The floors of this machine that the timings are read against (docs/performance.md):
 // the read bandwidth of `threads` threads streaming a 512 MiB buffer, and the GEMM rate of
 // OpenBLAS on `threads` threads (1024^3 sgemm through torch::mm), both best of 3.
-void print_floors(const TransformerConfig& c, int threads) {
+void print_floors(const BipoTransformer& model, int threads) {
+  const auto& c = model->config();
   const size_t n = size_t{128} << 20;  // floats: 512 MiB
   std::vector<float> buf(n, 1.0f);
   std::vector<double> sums(static_cast<size_t>(threads));
@@ -86,13 +87,14 @@ void print_floors(const TransformerConfig& c, int threads) {
   const double mm_ms = best_of(3, [&] { torch::mm(a, b); });
   set_blas_threads(before);
   const double gflops = 2.0 * 1024 * 1024 * 1024 / (mm_ms * 1e6);
-  // The work: every Linear weight per part (the fuse MLP in layers 1.., the block, the head);
-  // an AR step reads all of them once, a refinement pass multiplies T2 = block + 1 rows by them
-  // and adds the attention's 2 x T2^2 x C multiply-adds per part and layer.
+  // The work: the Linear weights that a step uses (all but the condition embedding, applied
+  // once); an AR step reads all of them once, a refinement pass multiplies T2 = block + 1 rows
+  // by them and adds the attention's 2 x T2^2 x C multiply-adds per part and layer.
+  double linear = 0;
+  for (const auto& m : model->named_modules())
+    if (const auto* l = m.value()->as<torch::nn::Linear>())
+      if (m.key().find("cond_emb") == std::string::npos) linear += double(l->weight.numel());
   const double C = double(c.embed_dim), L = double(c.num_layers), T2 = double(c.block_size + 1);
-  const double per_layer = 4 * C * C + 2 * double(c.fc_rate) * C * C;
-  const double fuse = c.use_fuse ? double(c.fuse_in()) * double(c.fuse_hidden()) + double(c.fuse_hidden()) * C : 0.0;
-  const double linear = kNumParts * (L * per_layer + (L - 1) * fuse + C * kNumClasses);
   const double pass_gflop = (2 * T2 * linear + kNumParts * L * 4 * T2 * T2 * C) / 1e9;
   const double ar_gb = double(c.block_size) * linear * sizeof(float) / 1e9;
   std::printf("  floors: %d-thread read %.1f GB/s, %d-thread GEMM %.1f GFLOP/s (checksum %.0f)\n", threads, gbs,
@@ -172,7 +174,7 @@ int main(int argc, char** argv) {
               torch::get_num_threads(), blas ? blas : "(unset)", blas_threads(), part_threads(),
               raw ? "raw inference path" : "torch modules", bipo::dense_backend(), keep_memory ? "keep freed memory" : "default");
   const int64_t T = cfg.max_tokens();
-  if (floors) print_floors(cfg, part_threads());
+  if (floors) print_floors(model, part_threads());
   if (only_floors) return 0;
   if (gemm) {
     // Six per-part Linear layers vs one stacked baddbmm over [6, N, in] x [6, in, out], at the

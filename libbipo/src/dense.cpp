@@ -2,7 +2,6 @@
 // place, and the BLAS fallback. See bipo/dense.h for the summation order and what it gives.
 #include "bipo/dense.h"
 
-#include <fmt/format.h>
 #include <immintrin.h>
 
 #include <algorithm>

@@ -23,11 +23,6 @@ namespace bipo {
 
 namespace {
 
-// y[r, :] = W x[r, :] + bias for r < rows; W row-major [out, in]; x [rows, in]; y [rows, out].
-void dense(const float* w, const float* bias, const float* x, float* y, int rows, int in, int out) {
-  dense_forward(w, bias, x, y, rows, in, out);
-}
-
 // LayerNorm over the last dim (eps 1e-5, biased variance), as torch computes it in float.
 void layer_norm(const float* x, const float* g, const float* beta, float* y, int rows, int C) {
   for (int r = 0; r < rows; ++r) {
@@ -94,7 +89,7 @@ void fuse_add(const std::array<const float*, kNumParts>& z, int p, int rows, int
   for (size_t j = 0; j < mlp.size(); ++j) {
     const auto& lw = mlp[j];
     auto out = (j % 2 == 0 ? buf_a : buf_b).narrow(0, 0, int64_t{rows} * lw.out).view({rows, lw.out});
-    dense(lw.w, lw.b, cur.data_ptr<float>(), out.data_ptr<float>(), rows, lw.in, lw.out);
+    dense_forward(lw.w, lw.b, cur.data_ptr<float>(), out.data_ptr<float>(), rows, lw.in, lw.out);
     at::gelu_out(out, out);
     cur = out;
   }
@@ -227,9 +222,9 @@ std::vector<torch::Tensor> BipoTransformerImpl::raw_step(KvCache& cache, const t
       float* q = P.q.data_ptr<float>();
       float* k = P.k.data_ptr<float>();
       float* v = P.v.data_ptr<float>();
-      dense(W.key.w, W.key.b, a, k, rows, C, C);
-      dense(W.query.w, W.query.b, a, q, rows, C, C);
-      dense(W.value.w, W.value.b, a, v, rows, C, C);
+      dense_forward(W.key.w, W.key.b, a, k, rows, C, C);
+      dense_forward(W.query.w, W.query.b, a, q, rows, C, C);
+      dense_forward(W.value.w, W.value.b, a, v, rows, C, C);
       const int64_t ci = i * kNumParts + p;
       float* kc = cache.k[static_cast<size_t>(ci)].data_ptr<float>();
       float* vc = cache.v[static_cast<size_t>(ci)].data_ptr<float>();
@@ -263,15 +258,15 @@ std::vector<torch::Tensor> BipoTransformerImpl::raw_step(KvCache& cache, const t
         }
       }
       float* t = P.t.data_ptr<float>();
-      dense(W.proj.w, W.proj.b, y, t, rows, C, C);
+      dense_forward(W.proj.w, W.proj.b, y, t, rows, C, C);
       for (int e = 0; e < rows * C; ++e) x[e] += t[e];
       // MLP.
       layer_norm(x, W.ln2.g, W.ln2.b, a, rows, C);
       float* hid = P.hidden.data_ptr<float>();
       const int F = W.fc1.out;
-      dense(W.fc1.w, W.fc1.b, a, hid, rows, C, F);
+      dense_forward(W.fc1.w, W.fc1.b, a, hid, rows, C, F);
       at::gelu_out(P.hidden, P.hidden);
-      dense(W.fc2.w, W.fc2.b, hid, t, rows, F, C);
+      dense_forward(W.fc2.w, W.fc2.b, hid, t, rows, F, C);
       float* hp = P.h.data_ptr<float>();
       for (int e = 0; e < rows * C; ++e) hp[e] = x[e] + t[e];
       if (i + 1 < L) {
@@ -286,7 +281,7 @@ std::vector<torch::Tensor> BipoTransformerImpl::raw_step(KvCache& cache, const t
         layer_norm(hp, ws.ln_f[static_cast<size_t>(p)].g, ws.ln_f[static_cast<size_t>(p)].b, a, rows, C);
         const auto& hw = ws.head[static_cast<size_t>(p)];
         auto out = torch::empty({B, kNumClasses});
-        dense(hw.w, hw.b, a, out.data_ptr<float>(), rows, C, hw.out);
+        dense_forward(hw.w, hw.b, a, out.data_ptr<float>(), rows, C, hw.out);
         logits[static_cast<size_t>(p)] = out;
       }
     });
@@ -406,8 +401,8 @@ std::vector<torch::Tensor> BipoTransformerImpl::raw_bi_layers(const std::vector<
       float* y = P.y.data_ptr<float>();
       float* t = P.t.data_ptr<float>();
       float* sc = P.scores.data_ptr<float>();
-      dense(W.key.w, W.key.b, a, k, rows, C, C);
-      dense(W.value.w, W.value.b, a, v, rows, C, C);
+      dense_forward(W.key.w, W.key.b, a, k, rows, C, C);
+      dense_forward(W.value.w, W.value.b, a, v, rows, C, C);
       const float* mask = masks[static_cast<size_t>(p)].data_ptr<float>();  // [B, 1, T2, T2]
       // The rows this layer outputs: every row, or in the last layer the one that is read.
       const int n_out = (last && one_row) ? static_cast<int>(B) : rows;
@@ -418,26 +413,26 @@ std::vector<torch::Tensor> BipoTransformerImpl::raw_bi_layers(const std::vector<
           std::memcpy(y + static_cast<size_t>(b) * C, x + (static_cast<size_t>(b) * T + last_row) * C, sizeof(float) * C);
         }
         std::memcpy(x, y, sizeof(float) * n_out * C);  // x now holds the B rows
-        dense(W.query.w, W.query.b, t, q, n_out, C, C);
+        dense_forward(W.query.w, W.query.b, t, q, n_out, C, C);
         for (int b = 0; b < static_cast<int>(B); ++b)
           attend(q + static_cast<size_t>(b) * C, C, k + static_cast<size_t>(b) * T * C, v + static_cast<size_t>(b) * T * C,
                  mask + (static_cast<size_t>(b) * T + last_row) * T, y + static_cast<size_t>(b) * C, C, 1, T, C, H,
                  scale, sc);
       } else {
-        dense(W.query.w, W.query.b, a, q, rows, C, C);
+        dense_forward(W.query.w, W.query.b, a, q, rows, C, C);
         for (int b = 0; b < static_cast<int>(B); ++b) {
           const size_t o = static_cast<size_t>(b) * T * C;
           attend(q + o, C, k + o, v + o, mask + static_cast<size_t>(b) * T * T, y + o, C, T, T, C, H, scale, sc);
         }
       }
-      dense(W.proj.w, W.proj.b, y, t, n_out, C, C);
+      dense_forward(W.proj.w, W.proj.b, y, t, n_out, C, C);
       for (int e = 0; e < n_out * C; ++e) x[e] += t[e];
       layer_norm(x, W.ln2.g, W.ln2.b, a, n_out, C);
       const int F = W.fc1.out;
       auto hid = P.hidden.narrow(0, 0, n_out);
-      dense(W.fc1.w, W.fc1.b, a, hid.data_ptr<float>(), n_out, C, F);
+      dense_forward(W.fc1.w, W.fc1.b, a, hid.data_ptr<float>(), n_out, C, F);
       at::gelu_out(hid, hid);
-      dense(W.fc2.w, W.fc2.b, hid.data_ptr<float>(), t, n_out, F, C);
+      dense_forward(W.fc2.w, W.fc2.b, hid.data_ptr<float>(), t, n_out, F, C);
       float* hp = P.h.data_ptr<float>();
       for (int e = 0; e < n_out * C; ++e) hp[e] = x[e] + t[e];
       if (!last) {
@@ -453,7 +448,7 @@ std::vector<torch::Tensor> BipoTransformerImpl::raw_bi_layers(const std::vector<
         layer_norm(hp, ws.weights.ln_f[static_cast<size_t>(p)].g, ws.weights.ln_f[static_cast<size_t>(p)].b, a, n_out, C);
         const auto& hw = ws.weights.head[static_cast<size_t>(p)];
         auto lo = torch::empty({B, one_row ? 1 : T2, kNumClasses});
-        dense(hw.w, hw.b, a, lo.data_ptr<float>(), n_out, C, hw.out);
+        dense_forward(hw.w, hw.b, a, lo.data_ptr<float>(), n_out, C, hw.out);
         out[static_cast<size_t>(p)] = lo;
       }
     });
