@@ -336,7 +336,18 @@ def caption_seeds():
         b"the person turns around.#the/DET person/NOUN turn/VERB around/ADV#1.5#4.25\n")
 
 
+def csv_seeds():
+    # The layouts of the training logs (log.csv of motion-train-vq / -bipo) that motion-plot reads.
+    out("csv", "train_bipo_log.csv",
+        b"iteration,lr,loss,loss_ar,loss_bi,val_loss,val_ar,val_bi\n"
+        b"1,0.001,12.5,6.25,6.25,nan,nan,nan\n2,0.001,11.75,6,5.75,nan,nan,nan\n"
+        b"500,0.001,8.5,4.25,4.25,9.125,4.5,4.625\n")
+    out("csv", "crlf_gaps.csv", b"iteration, val_mpjpe_mm\r\n1,\r\n\r\n250, 70.3079\r\n251,NaN\r\n300,1e3\r\n")
+    out("csv", "numbers.csv", b"a,b,c\n-0,inf,-1.7976931348623157e+308\n4.9406564584124654e-324,1E-3,+5\n")
+
+
 npz_seeds()
+csv_seeds()
 model_config_seeds()
 caption_seeds()
 glove_seeds()

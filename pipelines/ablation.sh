@@ -14,8 +14,10 @@
 # WORK_DIR (default work/default, as train_default.sh) must hold the synthetic dataset; the runs go
 # to WORK_DIR/bipo_<name>/, each run's two evaluations (AR only, AR + refinement) to
 # WORK_DIR/eval_<name>_{ar,refine}.md and the whole table to WORK_DIR/ablation.md.
+# The validation curves of the four runs (AR validation loss, the one every row has) go to
+# WORK_DIR/ablation_val.png (motion-plot).
 # Environment: RANKS 1, BIPO_BUILD, BIPO_ITERS 1200, BIPO_BATCH 32, BIPO_DIM 64, BIPO_LAYERS 2,
-# BIPO_HEADS 4 (as train_default.sh), JOBS 2 (runs trained or evaluated at once, one core each),
+# BIPO_HEADS 4, BIPO_LR 1e-3, BIPO_MILESTONES 900, BIPO_GAMMA 0.2 (as train_default.sh), JOBS 2 (runs trained or evaluated at once, one core each),
 # REPEATS 20 (motion-eval repeats, the protocol's), MM on|off (MultiModality, default off: at the
 # default size one plain repeat takes ~30 s on a core, and --mm on adds ~70 min per evaluation),
 # EVAL_ARGS (more motion-eval flags, e.g. "--batch-size 8" for a dataset of few test clips).
@@ -57,7 +59,8 @@ train() {  # name flags...
   "${launch[@]}" "$bin/motion-train-bipo" "$data" --split train --tokenizer "$models/tokenizer.tok" --text-encoder builtin \
     -o "$out" --run "$work/bipo_$name" --cache-dir "$work/cache" \
     --embed-dim "${BIPO_DIM:-64}" --layers "${BIPO_LAYERS:-2}" --heads "${BIPO_HEADS:-4}" \
-    --iters "${BIPO_ITERS:-1200}" --batch "${BIPO_BATCH:-32}" --lr 1e-3 --milestones 900 --gamma 0.2 \
+    --iters "${BIPO_ITERS:-1200}" --batch "${BIPO_BATCH:-32}" --lr "${BIPO_LR:-1e-3}" \
+    --milestones "${BIPO_MILESTONES:-900}" --gamma "${BIPO_GAMMA:-0.2}" \
     --save-every 500 --eval-every 500 --val-items 150 --threads 1 --seed 1 --log-level warn "${resume[@]}" "$@" \
     >> "$work/bipo_$name/train.log" 2>&1
   echo "ablation.sh: trained $name" >&2
@@ -80,6 +83,11 @@ for name in "${runs[@]}"; do
 done
 wait
 [ ${#only[@]} -gt 0 ] && exit 0
+# The four validation curves in one plot.
+"$bin/motion-plot" "$work"/bipo_{baseline,ba,po,ba_po}/log.csv -y val_ar \
+  --label baseline --label "+BA" --label "+PO" --label "+BA +PO" \
+  --title "ablation: AR validation loss (${BIPO_ITERS:-1200} iterations, ${BIPO_DIM:-64} wide, ${BIPO_LAYERS:-2} layers)" \
+  --y-label "validation loss, AR pass" -o "$work/ablation_val.png" --log-level warn
 
 # Each run is evaluated twice: AR only (--no-refine) and AR + refinement (the paper's decoding).
 # JOBS evaluations at once, each on one core (torch and OpenBLAS one thread each).

@@ -19,6 +19,7 @@
 #   TEXT_EPOCHS   20      VQ_ITERS 1700    VQ_WARMUP 300    VQ_BATCH 64    EVAL_ITERS 1000
 #   VQ_MILESTONES 3000 (post-warm-up lr decay points, comma-separated)    VQ_GAMMA 0.05
 #   BIPO_ITERS    1200    BIPO_BATCH 32    BIPO_DIM 64    BIPO_LAYERS 2    BIPO_HEADS 4
+#   BIPO_LR       1e-3    BIPO_MILESTONES 900 (comma-separated)    BIPO_GAMMA 0.2
 #   THREADS       2 (torch threads per job)
 #   RANKS         1: with N > 1, every trainer runs data-parallel as N processes of one thread
 #                 each (scripts/dist_local.sh; docs/distributed.md), the same training as one
@@ -50,7 +51,7 @@ mkdir -p "$work" "$models"
 # The model records the text encoder as "builtin" (the models/ default), not as a path.
 export BIPO_MODELS_DIR=$models
 
-for tool in motion-synth motion-train-text motion-train-vq motion-train-eval motion-train-bipo; do
+for tool in motion-synth motion-train-text motion-train-vq motion-train-eval motion-train-bipo motion-plot; do
   [ -x "$bin/$tool" ] || { echo "train_default.sh: error: $bin/$tool is missing (ninja -C $build)" >&2; exit 1; }
 done
 

@@ -19,9 +19,10 @@ bipo_app_test(pipelines/prepare_dataset_no_preview COMMAND ${CASE} ok [=[
 ]=])
 
 # pipelines/ablation.sh end to end at a toy size: four 2-iteration runs on the small synthetic
-# dataset with the shipped tokenizer, text encoder and evaluator, eight evaluations, one table.
+# dataset with the shipped tokenizer, text encoder and evaluator, eight evaluations, one table,
+# one plot of the validation curves.
 bipo_app_test(pipelines/ablation_tiny COMMAND ${CASE} ok [=[
-  need motion-synth motion-train-bipo motion-eval
+  need motion-synth motion-train-bipo motion-eval motion-plot
   mkdir -p $TMP/m $TMP/w
   cp $BIPO_SOURCE_DIR/models/tokenizer.tok $BIPO_SOURCE_DIR/models/builtin_text.safetensors $BIPO_SOURCE_DIR/models/evaluator.safetensors $TMP/m/
   motion-synth --small -q -o $TMP/w/synthetic
@@ -29,6 +30,7 @@ bipo_app_test(pipelines/ablation_tiny COMMAND ${CASE} ok [=[
   BIPO_BUILD=$(dirname "$bin") BIPO_ITERS=2 BIPO_BATCH=4 BIPO_DIM=8 BIPO_LAYERS=1 BIPO_HEADS=1 REPEATS=1 \
     EVAL_ARGS="--batch-size 4 --diversity-times 4" $BIPO_SOURCE_DIR/pipelines/ablation.sh $TMP/w $TMP/m
   test -s $TMP/m/bipo.safetensors
+  test "$(od -An -tx1 -N8 $TMP/w/ablation_val.png | tr -d ' ')" = 89504e470d0a1a0a
   cat $TMP/w/ablation.md
   test "$(wc -l < $TMP/w/ablation.md)" -eq 11
   grep -c "^| Real motion |" $TMP/w/ablation.md | grep -qx 1
