@@ -57,6 +57,21 @@ def main(out):
         print(f"| {name} | {len(idx)} | {mean(a):.1f} | {mean(b):.1f} | {100 * mean(rel):.0f}% | "
               f"{mean(c):.1f} | {mean(d):.1f} |")
 
+    root = lines(f"{out}/root.jsonl")
+    assert len(root) == n, "record counts differ"
+    print("\nRoot rise (`motion-info --root`, projected joints): the pelvis above its standing height "
+          "(90th percentile over the feet-down frames); a jump needs >= 0.10 m for >= 3 frames\n")
+    print("| family | n | highest rise (m), mean | highest rise, max | motions with >= 3 frames >= 0.10 m | "
+          "airborne frames, mean |")
+    print("|---|---|---|---|---|---|")
+    for f in order + ["all"]:
+        idx = [i for i, g in enumerate(fams) if g == f or f == "all"]
+        rise = [root[i]["root_rise_max_m"] for i in idx]
+        fly = sum(1 for i in idx if root[i]["root_rise_longest"] >= 3)
+        air = [root[i]["airborne_frames"] for i in idx]
+        name = "**all**" if f == "all" else f
+        print(f"| {name} | {len(idx)} | {mean(rise):.3f} | {max(rise):.3f} | {fly} of {len(idx)} | {mean(air):.1f} |")
+
 
 if __name__ == "__main__":
     main(sys.argv[1])

@@ -1,6 +1,7 @@
 #!/bin/sh
 # Motion quality after decoding (docs/default-model.md): bone-length spread before and after the
-# projection, and foot skating before and after recomputing the contacts and cleaning, per family.
+# projection, foot skating before and after recomputing the contacts and cleaning, and how far
+# the root leaves the floor (motion-info --root: a jump's flight), per family.
 #
 #   pipelines/quality_report.sh [OUT_DIR]        default OUT_DIR: work/quality
 #
@@ -41,4 +42,5 @@ rm -f "$out/caps.txt"
 "$bin/motion-joints" "$out/gen.bipo" --bone-lengths clip | "$bin/motion-info" --bones --json >"$out/bones_projected.jsonl"
 "$bin/motion-fix-feet" "$out/gen.bipo" --log-level warn | "$bin/motion-info" --json >"$out/feet_given.jsonl"
 "$bin/motion-fix-feet" "$out/gen.bipo" --recompute-contacts --log-level warn | "$bin/motion-info" --json >"$out/feet_recomputed.jsonl"
+"$bin/motion-joints" "$out/gen.bipo" --bone-lengths clip | "$bin/motion-info" --root --json >"$out/root.jsonl"
 python3 "$here/pipelines/quality_report.py" "$out"

@@ -6,6 +6,7 @@
 #include "common/args.h"
 #include "motion/core/bone_lengths.h"
 #include "motion/core/features.h"
+#include "motion/interchange/foot_cleanup.h"
 #include "motion/io/file.h"
 #include "common/record_io.h"
 
@@ -44,8 +45,9 @@ nlohmann::json summarize(const motion::Record& r, int64_t index) {
   return j;
 }
 
-// The spread of the bone lengths over the frames (joints, or features recovered to joints).
-void add_bone_spread(const motion::Record& r, nlohmann::json& j) {
+// The joints of a joints record, or of unnormalized features recovered to joints; false for
+// any other record.
+bool joints_of(const motion::Record& r, motion::DoubleArray& out) {
   motion::FloatArray joints;
   if (r.kind == motion::RecordKind::kFeatures && !r.meta.value("normalized", false)) {
     const auto f = r.floats();
@@ -55,16 +57,42 @@ void add_bone_spread(const motion::Record& r, nlohmann::json& j) {
   } else if (r.kind == motion::RecordKind::kJoints) {
     joints = r.floats();
   } else {
-    return;
+    return false;
   }
-  const auto& skel = motion::Skeleton::by_joint_count(static_cast<int>(joints.ndim() == 3 ? joints.dim(1) : 0));
-  motion::DoubleArray d(joints.shape);
-  for (size_t i = 0; i < d.data.size(); ++i) d.data[i] = joints.data[i];
+  out = motion::DoubleArray(joints.shape);
+  for (size_t i = 0; i < out.data.size(); ++i) out.data[i] = joints.data[i];
+  return true;
+}
+
+const motion::Skeleton& skeleton_of(const motion::DoubleArray& joints) {
+  return motion::Skeleton::by_joint_count(static_cast<int>(joints.ndim() == 3 ? joints.dim(1) : 0));
+}
+
+// The spread of the bone lengths over the frames (joints, or features recovered to joints).
+void add_bone_spread(const motion::Record& r, nlohmann::json& j) {
+  motion::DoubleArray d;
+  if (!joints_of(r, d)) return;
+  const auto& skel = skeleton_of(d);
   const motion::BoneLengthSpread s = motion::bone_length_spread(skel, d);
   j["bone_cv_mean"] = s.mean_cv;
   j["bone_cv_worst"] = s.worst_cv;
   j["bone_worst"] = skel.joint_names[static_cast<size_t>(s.worst_bone)];
   j["bone_cv"] = s.cv;
+}
+
+// How far the root rises above standing (a jump's flight).
+void add_root_rise(const motion::Record& r, nlohmann::json& j, double rise_m) {
+  motion::DoubleArray d;
+  if (!joints_of(r, d)) return;
+  if (d.ndim() == 3 && d.dim(0) < 2) return;  // one frame: nothing to measure
+  const auto rr = motion::root_rise(skeleton_of(d), d, rise_m);
+  j["root_standing_m"] = rr.standing_m;
+  j["root_standing_frames"] = rr.standing_frames;
+  j["root_rise_max_m"] = rr.max_rise_m;
+  j["root_rise_m"] = rise_m;
+  j["root_rise_frames"] = rr.frames_above;
+  j["root_rise_longest"] = rr.longest_above;
+  j["airborne_frames"] = rr.airborne_frames;
 }
 
 std::string text_line(const nlohmann::json& j) {
@@ -79,6 +107,11 @@ std::string text_line(const nlohmann::json& j) {
   if (j.contains("bone_cv_mean"))
     s += fmt::format("  bone std/mean {:.4f} (worst {:.4f}, {})", j["bone_cv_mean"].get<double>(),
                      j["bone_cv_worst"].get<double>(), j["bone_worst"].get<std::string>());
+  if (j.contains("root_rise_max_m"))
+    s += fmt::format("  root rise max {:.3f} m, {} frame(s) >= {:g} m (longest run {}), airborne {}",
+                     j["root_rise_max_m"].get<double>(), j["root_rise_frames"].get<int64_t>(),
+                     j["root_rise_m"].get<double>(), j["root_rise_longest"].get<int64_t>(),
+                     j["airborne_frames"].get<int64_t>());
   if (j["meta"].contains("edits")) s += fmt::format("  edits {}", j["meta"]["edits"].size());
   const auto& caps = j["captions"];
   if (!caps.empty()) s += fmt::format("  \"{}\"{}", caps[0].get<std::string>(),
@@ -97,7 +130,8 @@ int main(int argc, char** argv) {
         "motion-features new_joints/012314.npy | motion-info --json");
     app::CommonOptions o;
     std::string in;
-    bool json = false, bones = false;
+    bool json = false, bones = false, root = false;
+    double rise_m = 0.10;
     app::add_input(*cli, in);
     app::add_output(*cli, o)->description("Output text file; - for stdout");
     app::add_split(*cli, o);
@@ -106,6 +140,13 @@ int main(int argc, char** argv) {
     cli->add_flag("--bones", bones,
                   "Also the spread of each bone's length over the frames, std / mean (features are "
                   "recovered to joints first): its mean over the bones and the worst bone");
+    cli->add_flag("--root", root,
+                  "Also how far the root (pelvis) rises above its standing height (the 90th percentile of "
+                  "its height over the frames with both feet down): the highest rise, the frames at least --rise above it and "
+                  "their longest run, and the frames with every foot joint over 5 cm up (a jump's flight)");
+    cli->add_option("--rise", rise_m, "Rise that --root counts frames above (m)")
+        ->check(app::positive())
+        ->capture_default_str();
     app::parse(*cli, argc, argv);
 
     auto src = app::open_input(in, o.split);
@@ -114,6 +155,7 @@ int main(int argc, char** argv) {
     app::for_each_record(*src, [&](motion::Record& r) {
       auto j = summarize(r, index++);
       if (bones) add_bone_spread(r, j);
+      if (root) add_root_rise(r, j, rise_m);
       if (j.contains("n_frames")) n_frames += j["n_frames"].get<int64_t>();
       out.stream() << (json ? j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) : text_line(j)) << '\n';
     });

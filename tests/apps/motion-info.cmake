@@ -21,3 +21,23 @@ bipo_app_test(info/version_file COMMAND ${CASE} ok [=[
   motion-info $FIX/tokens.npy --json | grep -F '"kind":"tokens"'
   motion-info $FIX/joints_nan.npy | grep -F "NONFINITE 1"
 ]=])
+# --root: a synthetic jump (joints, and the same clip as features) leaves the floor for at least 3
+# frames; a wave does not; --rise changes the count; tokens have no root fields.
+bipo_app_test(info/root_rise COMMAND ${CASE} ok [=[
+  need motion-synth motion-features
+  motion-synth --family jump --seed 1001 -o $TMP/jump.npy
+  motion-synth --family wave_left --seed 1001 -o $TMP/wave.npy
+  motion-info $TMP/jump.npy --root --json > $TMP/j.json
+  python3 -c "import json,sys
+j = json.load(open(sys.argv[1]))
+assert j['root_rise_longest'] >= 3 and j['airborne_frames'] >= 3 and 0.8 < j['root_standing_m'] < 1.1, j" $TMP/j.json
+  motion-features $TMP/jump.npy | motion-info --root --json > $TMP/f.json
+  python3 -c "import json,sys
+j = json.load(open(sys.argv[1]))
+assert j['root_rise_longest'] >= 3, j" $TMP/f.json
+  motion-info $TMP/wave.npy --root | grep -F "root rise max 0.000 m, 0 frame(s) >= 0.1 m (longest run 0), airborne 0"
+  motion-info $TMP/jump.npy --root --rise 0.5 | grep -F " 0 frame(s) >= 0.5 m"
+  motion-info $FIX/tokens.npy --root --json | grep -vq root_rise
+]=])
+bipo_app_test(info/root_rise_bad COMMAND ${CASE} fail
+  "motion-info: error: --rise: expected a number > 0, got 0 (see --help)" [=[motion-info $FIX/tokens.npy --root --rise 0 -o $TMP/out.txt]=])

@@ -98,7 +98,8 @@ bipo_app_test(pipelines/train_default_resume COMMAND ${CASE} ok [=[
 ]=])
 
 # pipelines/quality_report.sh on two prompts (one walk, one jog) with the shipped model: the tables
-# of docs/default-model.md "Motion quality after decoding", one row per family and the total.
+# of docs/default-model.md "Motion quality after decoding", one row per family and the total
+# (bone lengths, foot skating, root rise).
 bipo_app_test(pipelines/quality_report_two_clips COMMAND ${CASE} ok [=[
   need motion-synth motion-generate motion-fix-feet motion-joints motion-info
   test -f $BIPO_SOURCE_DIR/models/bipo.safetensors || exit 77
@@ -109,4 +110,6 @@ bipo_app_test(pipelines/quality_report_two_clips COMMAND ${CASE} ok [=[
   grep -E "^[|] projected [(].--bone-lengths clip.[)] [|] 0[.]0000 [|]" $TMP/q.md
   grep -E "^[|] jog [|] 1 [|]" $TMP/q.md
   grep -E "^[|] [*][*]all[*][*] [|] 2 [|]" $TMP/q.md
+  grep -F "| highest rise (m), mean |" $TMP/q.md
+  test "$(grep -cE '^[|] [*][*]all[*][*] [|] 2 [|] [0-9.]+ [|] [0-9.]+ [|] [0-2] of 2 [|]' $TMP/q.md)" -eq 1
 ]=])

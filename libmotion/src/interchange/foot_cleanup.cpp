@@ -188,4 +188,52 @@ double foot_skating_cm_s(const Skeleton& skel, const DoubleArray& joints, const 
   return n ? sum / static_cast<double>(n) : 0.0;
 }
 
+RootRise root_rise(const Skeleton& skel, const DoubleArray& joints, double rise_m) {
+  check(skel, joints, "root rise");
+  if (!(rise_m > 0) || !std::isfinite(rise_m))
+    throw Error(fmt::format("root rise: the rise must be finite and > 0 m, got {}", rise_m));
+  const int nj = skel.n_joints;
+  const int64_t nt = joints.dim(0);
+  if (nt < 2) throw Error(fmt::format("root rise: expected at least 2 frames, got {}", nt));
+  constexpr double kFootUp = 0.05;
+  const DoubleArray c = contacts_from_joints(skel, joints, skel.feet_threshold, kFootUp);
+  std::vector<double> standing, all;
+  const int feet[4] = {skel.foot_left[0], skel.foot_left[1], skel.foot_right[0], skel.foot_right[1]};
+  double floor[4];
+  for (int k = 0; k < 4; ++k) {
+    floor[k] = get(joints, 0, feet[k], nj).y();
+    for (int64_t t = 1; t < nt; ++t) floor[k] = std::min(floor[k], get(joints, t, feet[k], nj).y());
+  }
+  RootRise r;
+  for (int64_t t = 0; t < nt; ++t) {
+    const double y = get(joints, t, 0, nj).y();
+    all.push_back(y);
+    const double* ct = c.data.data() + t * 4;
+    if ((ct[0] > 0 || ct[1] > 0) && (ct[2] > 0 || ct[3] > 0)) standing.push_back(y);
+    bool up = true;
+    for (int k = 0; k < 4; ++k) up = up && get(joints, t, feet[k], nj).y() - floor[k] > kFootUp;
+    r.airborne_frames += up;
+  }
+  // The 90th percentile (linear between order statistics): the upright height, also in a clip
+  // that spends most of its feet-down time crouched (a squat, the wind-up of a jump).
+  auto upper_decile = [](std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    const double at = 0.9 * static_cast<double>(v.size() - 1);
+    const size_t i = static_cast<size_t>(at);
+    return i + 1 < v.size() ? v[i] + (at - static_cast<double>(i)) * (v[i + 1] - v[i]) : v[i];
+  };
+  r.standing_frames = static_cast<int64_t>(standing.size());
+  r.standing_m = upper_decile(standing.empty() ? all : standing);
+  int64_t run = 0;
+  r.max_rise_m = -INFINITY;
+  for (int64_t t = 0; t < nt; ++t) {
+    const double rise = all[static_cast<size_t>(t)] - r.standing_m;
+    r.max_rise_m = std::max(r.max_rise_m, rise);
+    run = rise >= rise_m ? run + 1 : 0;
+    r.frames_above += rise >= rise_m;
+    r.longest_above = std::max(r.longest_above, run);
+  }
+  return r;
+}
+
 }  // namespace motion

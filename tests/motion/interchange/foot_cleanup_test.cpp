@@ -4,10 +4,15 @@
 
 #include <filesystem>
 
+#include "motion/data/synthetic.h"
 #include "motion/io/npy.h"
 #include "test_data.h"
 
 using namespace motion;
+using motion::synth::Family;
+using motion::synth::family_name;
+using motion::synth::generate_joints;
+using motion::synth::sample_clip;
 
 TEST_CASE("fix_feet lowers foot skating and keeps bone lengths on the samples", "[feet][golden]") {
   const auto& skel = Skeleton::t2m();
@@ -112,4 +117,84 @@ TEST_CASE("contacts_from_joints: the optional height test", "[feet]") {
   CHECK_THROWS_WITH(contacts_from_joints(skel, j, 0.0), "foot contacts: threshold must be finite and > 0, got 0");
   CHECK_THROWS_WITH(contacts_from_joints(skel, DoubleArray({6, 21, 3})),
                     "foot contacts: expected joints [T, 22, 3], got (6, 21, 3)");
+}
+
+namespace {
+
+// A synthetic clip's joints, with every joint lifted by `lift` m over frames [t0, t1).
+DoubleArray lifted(const DoubleArray& j, int64_t t0, int64_t t1, double lift) {
+  DoubleArray out = j;
+  for (int64_t t = t0; t < t1; ++t)
+    for (int k = 0; k < 22; ++k) out.data[static_cast<size_t>((t * 22 + k) * 3 + 1)] += lift;
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("root_rise: a body lifted off a standing clip counts its frames", "[feet][rise]") {
+  const auto& skel = Skeleton::t2m();
+  const DoubleArray still = generate_joints(sample_clip(Family::kWaveLeft, 1001));
+  const int64_t nt = still.dim(0);
+  REQUIRE(nt > 40);
+  const RootRise base = root_rise(skel, still);
+  CHECK(base.standing_frames == nt);
+  CHECK(base.frames_above == 0);
+  CHECK(base.airborne_frames == 0);
+  CHECK(base.standing_m > 0.8);
+  CHECK(base.standing_m < 1.1);
+  // Lifted 15 cm for 5 frames: a jump's flight. The frames next to the jump move too fast to be
+  // contacts, the standing height stays the still one.
+  const RootRise hop = root_rise(skel, lifted(still, 20, 25, 0.15));
+  CHECK(hop.frames_above == 5);
+  CHECK(hop.longest_above == 5);
+  CHECK(hop.airborne_frames == 5);
+  CHECK(hop.standing_m == Approx(base.standing_m).margin(0.002));
+  CHECK(hop.max_rise_m == Approx(0.15 + base.max_rise_m).margin(0.003));
+  // Two hops of 3 and 4 frames: 7 above, longest 4.
+  const RootRise two = root_rise(skel, lifted(lifted(still, 10, 13, 0.12), 30, 34, 0.12));
+  CHECK(two.frames_above == 7);
+  CHECK(two.longest_above == 4);
+  // 8 cm: the feet are off the floor (over 5 cm) but the root is under the 10 cm rise.
+  const RootRise low = root_rise(skel, lifted(still, 20, 25, 0.08));
+  CHECK(low.frames_above == 0);
+  CHECK(low.airborne_frames == 5);
+  CHECK(root_rise(skel, lifted(still, 20, 25, 0.08), 0.05).frames_above == 5);
+}
+
+TEST_CASE("root_rise: the synthetic jump flies, walking and squatting do not", "[feet][rise]") {
+  const auto& skel = Skeleton::t2m();
+  for (uint64_t seed : {1001, 1002, 1003}) {
+    INFO(seed);
+    const RootRise jump = root_rise(skel, generate_joints(sample_clip(Family::kJump, seed)));
+    CHECK(jump.longest_above >= 3);
+    CHECK(jump.airborne_frames >= 3);
+    for (Family f : {Family::kWalk, Family::kSquat, Family::kWaveRight}) {
+      INFO(family_name(f));
+      const RootRise r = root_rise(skel, generate_joints(sample_clip(f, seed)));
+      CHECK(r.frames_above == 0);
+      CHECK(r.airborne_frames == 0);
+    }
+  }
+}
+
+TEST_CASE("root_rise: real captured clips stand at a human pelvis height", "[feet][rise][golden]") {
+  const auto& skel = Skeleton::t2m();
+  const auto root = bipo_test::data_path("humanml3d-samples");
+  int n = 0;
+  for (const auto& e : std::filesystem::directory_iterator(root + "/new_joints")) {
+    INFO(e.path().string());
+    const RootRise r = root_rise(skel, read_npy_f64(e.path().string()));
+    CHECK(r.standing_frames > 0);
+    CHECK(r.standing_m > 0.7);
+    CHECK(r.standing_m < 1.2);
+    CHECK(r.longest_above <= r.frames_above);
+    ++n;
+  }
+  CHECK(n >= 3);
+}
+
+TEST_CASE("root_rise: bad arguments are errors", "[feet][rise]") {
+  const auto& skel = Skeleton::t2m();
+  CHECK_THROWS_WITH(root_rise(skel, DoubleArray({1, 22, 3})), "root rise: expected at least 2 frames, got 1");
+  CHECK_THROWS_WITH(root_rise(skel, DoubleArray({4, 22, 3}), 0.0), "root rise: the rise must be finite and > 0 m, got 0");
 }

@@ -34,4 +34,21 @@ DoubleArray fix_feet(const Skeleton& skel, const DoubleArray& joints, const Doub
 // Mean horizontal speed (cm/s) of the foot joints over the frames where they are in contact.
 double foot_skating_cm_s(const Skeleton& skel, const DoubleArray& joints, const DoubleArray& contacts, double fps);
 
+// How far the root leaves its standing height: the measure of a jump.
+struct RootRise {
+  double standing_m = 0;        // root (pelvis) height standing: the 90th percentile over the feet-down frames
+  int64_t standing_frames = 0;  // frames with both feet down (0: the percentile is over every frame)
+  double max_rise_m = 0;        // the highest root height above standing
+  int64_t frames_above = 0;     // frames at least `rise_m` above standing
+  int64_t longest_above = 0;    // the longest run of such frames
+  int64_t airborne_frames = 0;  // frames with all four foot joints over 5 cm above their lowest point
+};
+
+// joints [T >= 2, J, 3], Y up, metres. A standing frame has a contact on each foot
+// (contacts_from_joints with the skeleton's threshold and a 5 cm height test): a frame where the
+// person stands, walks or crouches, and not one in flight. Of those frames' root heights the 90th
+// percentile is the standing height, so that crouching (a squat, a jump's wind-up) does not
+// lower it. `rise_m` > 0.
+RootRise root_rise(const Skeleton& skel, const DoubleArray& joints, double rise_m = 0.10);
+
 }  // namespace motion
