@@ -62,7 +62,7 @@ def main(out):
     print("\nRoot rise (`motion-info --root`, projected joints): the pelvis above its standing height "
           "(90th percentile over the feet-down frames); a jump needs >= 0.10 m for >= 3 frames\n")
     print("| family | n | highest rise (m), mean | highest rise, max | motions with >= 3 frames >= 0.10 m | "
-          "airborne frames, mean |")
+          "frames with every foot over 5 cm above its lowest, mean |")
     print("|---|---|---|---|---|---|")
     for f in order + ["all"]:
         idx = [i for i, g in enumerate(fams) if g == f or f == "all"]
