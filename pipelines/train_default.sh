@@ -6,8 +6,8 @@
 #   3. the part VQ-VAE tokenizer             (motion-train-vq   -> models/tokenizer.tok)
 #   4. the T2M-style evaluator               (motion-train-eval -> models/evaluator.safetensors)
 #   5. the BiPO transformer (+BA +PO)        (motion-train-bipo -> models/bipo.safetensors)
-# Step 5 is the "+BA +PO" row of pipelines/ablation.sh, which trains the other three rows with
-# the same budget, evaluates all four and writes WORK_DIR/ablation.md (docs/default-model.md).
+# The paper's ablation (baseline, +BA, +PO, +BA +PO) is pipelines/ablation.sh, with a recipe of its
+# own (docs/default-model.md).
 #
 #   pipelines/train_default.sh [WORK_DIR] [MODELS_DIR]
 #
@@ -19,7 +19,7 @@
 #   TEXT_EPOCHS   20      VQ_ITERS 1700    VQ_WARMUP 300    VQ_BATCH 64    EVAL_ITERS 1000
 #   VQ_MILESTONES 3000 (post-warm-up lr decay points, comma-separated)    VQ_GAMMA 0.05
 #   BIPO_ITERS    1200    BIPO_BATCH 32    BIPO_DIM 64    BIPO_LAYERS 2    BIPO_HEADS 4
-#   BIPO_LR       1e-3    BIPO_MILESTONES 900 (comma-separated)    BIPO_GAMMA 0.2
+#   BIPO_LR       1e-3    BIPO_MILESTONES 900 (comma-separated)    BIPO_GAMMA 0.2    BIPO_EVAL_EVERY 500
 #   THREADS       2 (torch threads per job)
 #   RANKS         1: with N > 1, every trainer runs data-parallel as N processes of one thread
 #                 each (scripts/dist_local.sh; docs/distributed.md), the same training as one
@@ -29,7 +29,8 @@
 # Each step is skipped when its output exists; delete the file to redo it. An interrupted run
 # continues exactly where it stopped: the tokenizer and transformer runs save their state every
 # 500 iterations (VQ_EVAL_EVERY for the tokenizer), and a rerun of this script passes --resume to a run
-# folder that has one (the same recipe is then read back from it).
+# folder that has one (the same recipe is then read back from it). Run folders: WORK_DIR/vq and
+# WORK_DIR/bipo (logs, loss and validation plots, checkpoints).
 set -euo pipefail
 
 here=$(cd "$(dirname "$0")/.." && pwd)
@@ -83,9 +84,22 @@ if step eval && [ ! -f "$models/evaluator.safetensors" ]; then
     --size small --seed 123 --decomp-iters "${EVAL_ITERS:-1000}" --match-iters "${EVAL_ITERS:-1000}"
 fi
 
-# The +BA +PO run of the ablation (same flags, one torch thread, run folder $work/bipo_ba_po).
-if step bipo; then
-  BIPO_BUILD=$build "$here/pipelines/ablation.sh" "$work" "$models" ba_po
+# The transformer, +BA +PO, one torch thread per process, run folder $work/bipo; it writes the
+# checkpoint of the best validation loss.
+if step bipo && [ ! -f "$models/bipo.safetensors" ]; then
+  mkdir -p "$work/bipo"
+  resume=()
+  [ -f "$work/bipo/last.state" ] && resume=(--resume) && echo "train_default.sh: resuming $work/bipo" >&2
+  "${launch[@]}" "$bin/motion-train-bipo" "$data" --split train --tokenizer "$models/tokenizer.tok" --text-encoder builtin \
+    -o "$models/bipo.safetensors" --run "$work/bipo" --cache-dir "$work/cache" \
+    --embed-dim "${BIPO_DIM:-64}" --layers "${BIPO_LAYERS:-2}" --heads "${BIPO_HEADS:-4}" \
+    --iters "${BIPO_ITERS:-1200}" --batch "${BIPO_BATCH:-32}" --lr "${BIPO_LR:-1e-3}" \
+    --milestones "${BIPO_MILESTONES:-900}" --gamma "${BIPO_GAMMA:-0.2}" \
+    --save-every 500 --eval-every "${BIPO_EVAL_EVERY:-500}" --val-items 150 --threads 1 --seed 1 --log-level warn \
+    "${resume[@]}" >> "$work/bipo/train.log" 2>&1 ||
+    { echo "train_default.sh: error: motion-train-bipo failed (log: $work/bipo/train.log)" >&2; tail -3 "$work/bipo/train.log" >&2; exit 1; }
+  "$bin/motion-plot" "$work/bipo/log.csv" -y val_loss,val_ar --title "BiPO transformer: validation loss" \
+    -o "$work/bipo/val.png" --log-level warn
 fi
 ls -la "$models" >&2
 echo "train_default.sh: the default stack is in $models" >&2

@@ -54,7 +54,7 @@ int main(int argc, char** argv) {
         "any CSV of numbers with a header line. Empty and 'nan' fields are left out and the points "
         "around them joined, so a validation column filled every 500 iterations is drawn through its own points. Curves are labelled by --label "
         "(one per file, in order), else by the run folder of a log.csv, else by the file name.",
-        "motion-plot work/default/bipo_baseline/log.csv work/default/bipo_ba_po/log.csv -y val_loss \\\n"
+        "motion-plot work/default/ablation/bipo_baseline_s1/log.csv work/default/ablation/bipo_ba_po_s1/log.csv -y val_ar \\\n"
         "      --label baseline --label '+BA +PO' --title 'validation loss' -o val.png");
     std::vector<std::string> files, ycols, labels;
     std::string output, xcol, title, x_label, y_label, size = "960x560", markers = "auto";

@@ -29,21 +29,54 @@ bipo_app_test(pipelines/ablation_tiny COMMAND ${CASE} ok [=[
   bin=$(dirname "$(command -v motion-eval)")
   BIPO_BUILD=$(dirname "$bin") BIPO_ITERS=2 BIPO_BATCH=4 BIPO_DIM=8 BIPO_LAYERS=1 BIPO_HEADS=1 REPEATS=1 \
     EVAL_ARGS="--batch-size 4 --diversity-times 4" $BIPO_SOURCE_DIR/pipelines/ablation.sh $TMP/w $TMP/m
-  test -s $TMP/m/bipo.safetensors
-  test "$(od -An -tx1 -N8 $TMP/w/ablation_val.png | tr -d ' ')" = 89504e470d0a1a0a
-  cat $TMP/w/ablation.md
-  test "$(wc -l < $TMP/w/ablation.md)" -eq 11
-  grep -c "^| Real motion |" $TMP/w/ablation.md | grep -qx 1
+  for r in baseline ba po ba_po
+  do
+    test -s $TMP/w/ablation/bipo_${r}_s1/model.safetensors
+  done
+  test ! -e $TMP/m/bipo.safetensors
+  test "$(od -An -tx1 -N8 $TMP/w/ablation/ablation_val.png | tr -d ' ')" = 89504e470d0a1a0a
+  cat $TMP/w/ablation/ablation.md
+  test "$(wc -l < $TMP/w/ablation/ablation.md)" -eq 11
+  grep -c "^| Real motion |" $TMP/w/ablation/ablation.md | grep -qx 1
   for r in "baseline (part-based, unidirectional), AR only" "+ BA, AR only" "+ PO, AR + refinement" "+ BA + PO, AR + refinement"
   do
-    grep -qF "| $r | 0." $TMP/w/ablation.md
+    grep -qF "| $r | 0." $TMP/w/ablation/ablation.md
   done
+]=])
+
+# ablation.sh's smaller-training-set regime and training seeds, training only (RUN names): the
+# subset folder has the first TRAIN_CLIPS clips of train.txt and links to the rest, and each seed
+# trains its own run on it.
+bipo_app_test(pipelines/ablation_subset_seeds COMMAND ${CASE} ok [=[
+  need motion-synth motion-train-bipo motion-eval motion-plot
+  mkdir -p $TMP/m $TMP/w
+  cp $BIPO_SOURCE_DIR/models/tokenizer.tok $BIPO_SOURCE_DIR/models/builtin_text.safetensors $TMP/m/
+  motion-synth --small -q -o $TMP/w/synthetic
+  bin=$(dirname "$(command -v motion-eval)")
+  BIPO_BUILD=$(dirname "$bin") BIPO_ITERS=1 BIPO_BATCH=4 BIPO_DIM=8 BIPO_LAYERS=1 BIPO_HEADS=1 SEEDS="1 2" \
+    TRAIN_CLIPS=10 $BIPO_SOURCE_DIR/pipelines/ablation.sh $TMP/w $TMP/m ba_po po
+  head -n 10 $TMP/w/synthetic/train.txt | cmp - $TMP/w/synthetic_first10/train.txt
+  test -d $TMP/w/synthetic_first10/new_joint_vecs
+  for r in ba_po_s1 ba_po_s2 po_s1 po_s2
+  do
+    test -s $TMP/w/ablation_first10/bipo_$r/model.safetensors
+  done
+  test ! -e $TMP/w/ablation_first10/ablation.md
+  python3 -c "import json,struct,sys
+f = open(sys.argv[1], 'rb')
+n = struct.unpack('<Q', f.read(8))[0]
+t = json.loads(json.loads(f.read(n))['__metadata__']['train'])
+assert t['train_clips'] == 10 and t['seed'] == 2, t" $TMP/w/ablation_first10/bipo_po_s2/model.safetensors
+  if TRAIN_CLIPS=0 BIPO_BUILD=$(dirname "$bin") $BIPO_SOURCE_DIR/pipelines/ablation.sh $TMP/w $TMP/m po 2>$TMP/err
+  then exit 1
+  fi
+  grep -F "TRAIN_CLIPS=0: expected 1..$(grep -c . $TMP/w/synthetic/train.txt)" $TMP/err
 ]=])
 
 # pipelines/train_default.sh end to end at a toy size (every step 1-2 iterations on the small
 # synthetic dataset): the four files it writes make a stack that motion-generate loads.
 bipo_app_test(pipelines/train_default_tiny COMMAND ${CASE} ok [=[
-  need motion-synth motion-train-text motion-train-vq motion-train-eval motion-train-bipo motion-generate motion-info
+  need motion-synth motion-train-text motion-train-vq motion-train-eval motion-train-bipo motion-plot motion-generate motion-info
   mkdir -p $TMP/m $TMP/w
   motion-synth --small -q -o $TMP/w/synthetic
   bin=$(dirname "$(command -v motion-synth)")
