@@ -68,6 +68,8 @@ if [ -n "${TRAIN_CLIPS:-}" ]; then
   fi
 fi
 mkdir -p "$adir"
+# shellcheck source=pipelines/bipo_recipe.sh
+source "$here/pipelines/bipo_recipe.sh"
 read -r -a seeds <<< "${SEEDS:-1}"
 names=(baseline ba po ba_po)
 flags=("--no-bidirectional --no-occlusion" "--no-occlusion" "--no-bidirectional" "")
@@ -79,17 +81,7 @@ train() {  # name seed flags...
   local name=$1 seed=$2; shift 2
   local run=$adir/bipo_${name}_s$seed
   [ -f "$run/model.safetensors" ] && return 0
-  mkdir -p "$run"
-  local resume=()
-  [ -f "$run/last.state" ] && resume=(--resume) && echo "ablation.sh: resuming $run" >&2
-  "${launch[@]}" "$bin/motion-train-bipo" "$train_data" --split train --tokenizer "$models/tokenizer.tok" --text-encoder builtin \
-    -o "$run/model.safetensors" --run "$run" --cache-dir "$work/cache" \
-    --embed-dim "${BIPO_DIM:-64}" --layers "${BIPO_LAYERS:-2}" --heads "${BIPO_HEADS:-4}" \
-    --iters "${BIPO_ITERS:-1200}" --batch "${BIPO_BATCH:-32}" --lr "${BIPO_LR:-1e-3}" \
-    --milestones "${BIPO_MILESTONES:-900}" --gamma "${BIPO_GAMMA:-0.2}" \
-    --save-every 500 --eval-every "${BIPO_EVAL_EVERY:-500}" --val-items 150 --threads 1 --seed "$seed" \
-    --log-level warn "${resume[@]}" "$@" >> "$run/train.log" 2>&1 ||
-    { echo "ablation.sh: error: training $name (seed $seed) failed (log: $run/train.log)" >&2; return 1; }
+  train_bipo ablation.sh "$train_data" "$run" "$run/model.safetensors" "$seed" "$@" || return 1
   echo "ablation.sh: trained $name (seed $seed)" >&2
 }
 jobs=${JOBS:-2}

@@ -61,6 +61,8 @@ if [ ! -f "$data/train.txt" ]; then
   BIPO_BUILD=$build "$here/pipelines/build_synthetic.sh" "$data"
 fi
 
+# shellcheck source=pipelines/bipo_recipe.sh
+source "$here/pipelines/bipo_recipe.sh"
 steps=" ${STEPS:-text vq eval bipo} "
 step() { [[ $steps == *" $1 "* ]]; }
 
@@ -87,17 +89,7 @@ fi
 # The transformer, +BA +PO, one torch thread per process, run folder $work/bipo; it writes the
 # checkpoint of the best validation loss.
 if step bipo && [ ! -f "$models/bipo.safetensors" ]; then
-  mkdir -p "$work/bipo"
-  resume=()
-  [ -f "$work/bipo/last.state" ] && resume=(--resume) && echo "train_default.sh: resuming $work/bipo" >&2
-  "${launch[@]}" "$bin/motion-train-bipo" "$data" --split train --tokenizer "$models/tokenizer.tok" --text-encoder builtin \
-    -o "$models/bipo.safetensors" --run "$work/bipo" --cache-dir "$work/cache" \
-    --embed-dim "${BIPO_DIM:-64}" --layers "${BIPO_LAYERS:-2}" --heads "${BIPO_HEADS:-4}" \
-    --iters "${BIPO_ITERS:-1200}" --batch "${BIPO_BATCH:-32}" --lr "${BIPO_LR:-1e-3}" \
-    --milestones "${BIPO_MILESTONES:-900}" --gamma "${BIPO_GAMMA:-0.2}" \
-    --save-every 500 --eval-every "${BIPO_EVAL_EVERY:-500}" --val-items 150 --threads 1 --seed 1 --log-level warn \
-    "${resume[@]}" >> "$work/bipo/train.log" 2>&1 ||
-    { echo "train_default.sh: error: motion-train-bipo failed (log: $work/bipo/train.log)" >&2; tail -3 "$work/bipo/train.log" >&2; exit 1; }
+  train_bipo train_default.sh "$data" "$work/bipo" "$models/bipo.safetensors" 1
   "$bin/motion-plot" "$work/bipo/log.csv" -y val_loss,val_ar --title "BiPO transformer: validation loss" \
     -o "$work/bipo/val.png" --log-level warn
 fi
