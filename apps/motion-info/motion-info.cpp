@@ -6,6 +6,7 @@
 #include "common/args.h"
 #include "motion/core/bone_lengths.h"
 #include "motion/core/features.h"
+#include "motion/core/record.h"
 #include "motion/interchange/foot_cleanup.h"
 #include "motion/io/file.h"
 #include "common/record_io.h"
@@ -45,25 +46,6 @@ nlohmann::json summarize(const motion::Record& r, int64_t index) {
   return j;
 }
 
-// The joints of a joints record, or of unnormalized features recovered to joints; false for
-// any other record.
-bool joints_of(const motion::Record& r, motion::DoubleArray& out) {
-  motion::FloatArray joints;
-  if (r.kind == motion::RecordKind::kFeatures && !r.meta.value("normalized", false)) {
-    const auto f = r.floats();
-    const auto& skel = app::skeleton_of_features(f);
-    motion::check_features(f, skel, "features");
-    joints = motion::recover_joints(f, skel);
-  } else if (r.kind == motion::RecordKind::kJoints) {
-    joints = r.floats();
-  } else {
-    return false;
-  }
-  out = motion::DoubleArray(joints.shape);
-  for (size_t i = 0; i < out.data.size(); ++i) out.data[i] = joints.data[i];
-  return true;
-}
-
 const motion::Skeleton& skeleton_of(const motion::DoubleArray& joints) {
   return motion::Skeleton::by_joint_count(static_cast<int>(joints.ndim() == 3 ? joints.dim(1) : 0));
 }
@@ -71,7 +53,7 @@ const motion::Skeleton& skeleton_of(const motion::DoubleArray& joints) {
 // The spread of the bone lengths over the frames (joints, or features recovered to joints).
 void add_bone_spread(const motion::Record& r, nlohmann::json& j) {
   motion::DoubleArray d;
-  if (!joints_of(r, d)) return;
+  if (!motion::record_joints(r, d, "--bones")) return;
   const auto& skel = skeleton_of(d);
   const motion::BoneLengthSpread s = motion::bone_length_spread(skel, d);
   j["bone_cv_mean"] = s.mean_cv;
@@ -83,7 +65,7 @@ void add_bone_spread(const motion::Record& r, nlohmann::json& j) {
 // How far the root rises above standing (a jump's flight).
 void add_root_rise(const motion::Record& r, nlohmann::json& j, double rise_m) {
   motion::DoubleArray d;
-  if (!joints_of(r, d)) return;
+  if (!motion::record_joints(r, d, "--root")) return;
   if (d.ndim() == 3 && d.dim(0) < 2) return;  // one frame: nothing to measure
   const auto rr = motion::root_rise(skeleton_of(d), d, rise_m);
   j["root_standing_m"] = rr.standing_m;

@@ -41,3 +41,7 @@ assert j['root_rise_longest'] >= 3, j" $TMP/f.json
 ]=])
 bipo_app_test(info/root_rise_bad COMMAND ${CASE} fail
   "motion-info: error: --rise: expected a number > 0, got 0 (see --help)" [=[motion-info $FIX/tokens.npy --root --rise 0 -o $TMP/out.txt]=])
+# --bones and --root need finite positions: a non-finite joint names the record, the flag and where.
+bipo_app_test(info/bones_nonfinite COMMAND ${CASE} fail
+  "joints_nan.npy': record 0 ('joints_nan'): --bones: joints contain a non-finite value nan at frame 2, joint 5"
+  [=[motion-info $FIX/joints_nan.npy --bones -o $TMP/out.txt]=])

@@ -10,6 +10,7 @@
 
 #include "internal.h"
 #include "motion/core/error.h"
+#include "motion/core/record.h"
 
 namespace motion {
 
@@ -465,6 +466,38 @@ void check_features(const FloatArray& a, const Skeleton& skel, const std::string
 }
 void check_joints(const FloatArray& a, const Skeleton& skel, const std::string& what) {
   check_joints_impl(a, skel, what, 1);
+}
+
+bool record_joints(const Record& r, DoubleArray& out, const std::string& what_in) {
+  const std::string what = what_in.empty() ? fmt::format("record '{}'", r.name) : what_in;
+  const bool features = r.kind == RecordKind::kFeatures && !r.meta.value("normalized", false);
+  if (!features && r.kind != RecordKind::kJoints) return false;
+  FloatArray joints = r.floats();
+  if (features) {
+    if (joints.ndim() != 2)
+      throw Error(fmt::format("{}: expected features [N, D], got {}", what, shape_str(joints.shape)));
+    const Skeleton* skel = nullptr;
+    try {
+      skel = &Skeleton::by_feature_dim(static_cast<int>(joints.dim(1)));
+    } catch (const std::exception& e) {
+      rethrow_with_context(what, e);
+    }
+    check_features(joints, *skel, what);
+    joints = recover_joints(joints, *skel);
+  } else {
+    if (joints.ndim() != 3 || joints.dim(2) != 3)
+      throw Error(fmt::format("{}: expected joints [T, J, 3], got {}", what, shape_str(joints.shape)));
+    const Skeleton* skel = nullptr;
+    try {
+      skel = &Skeleton::by_joint_count(static_cast<int>(joints.dim(1)));
+    } catch (const std::exception& e) {
+      rethrow_with_context(what, e);
+    }
+    check_joints(joints, *skel, what);
+  }
+  out = DoubleArray(joints.shape);
+  for (size_t i = 0; i < out.data.size(); ++i) out.data[i] = joints.data[i];
+  return true;
 }
 
 }  // namespace motion

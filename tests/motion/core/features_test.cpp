@@ -7,6 +7,7 @@
 
 #include "motion/core/error.h"
 #include "motion/core/mirror.h"
+#include "motion/core/record.h"
 #include "motion/core/skeleton.h"
 #include "motion/io/npy.h"
 #include "sample_clips.h"
@@ -309,4 +310,46 @@ TEST_CASE("extract_features matches reference process_file on off-target synthet
         CHECK(err <= 1e-5 * unit);
     }
   }
+}
+
+TEST_CASE("record_joints gives a joints record's joints and recovers unnormalized features",
+          "[features][record]") {
+  const Skeleton& skel = Skeleton::t2m();
+  const DoubleArray P = synthetic_motion(skel, 40, 5);
+  FloatArray joints(P.shape);
+  for (size_t i = 0; i < P.data.size(); ++i) joints.data[i] = static_cast<float>(P.data[i]);
+  const FloatArray feats = extract_features(joints);
+
+  DoubleArray got;
+  REQUIRE(record_joints(Record::joints("j", joints), got));
+  REQUIRE(got.shape == joints.shape);
+  double err = 0;
+  for (size_t i = 0; i < got.data.size(); ++i) err = std::max(err, std::abs(got.data[i] - joints.data[i]));
+  CHECK(err == 0.0);
+
+  const FloatArray want = recover_joints(feats, skel);
+  REQUIRE(record_joints(Record::features("f", feats), got));
+  REQUIRE(got.shape == want.shape);
+  err = 0;
+  for (size_t i = 0; i < got.data.size(); ++i) err = std::max(err, std::abs(got.data[i] - want.data[i]));
+  CHECK(err == 0.0);
+
+  // Records that hold no positions leave the output alone.
+  Record normalized = Record::features("n", feats);
+  normalized.meta["normalized"] = true;
+  DoubleArray untouched({1, 1});
+  CHECK_FALSE(record_joints(normalized, untouched));
+  CHECK_FALSE(record_joints(Record::tokens("t", Array<int32_t>({6, 4})), untouched));
+  CHECK(untouched.shape == Shape{1, 1});
+
+  // Wrong widths and non-finite values name the record.
+  FloatArray narrow({10, 100});
+  CHECK_THROWS_WITH(record_joints(Record::features("clip7", narrow), got),
+                    Catch::Contains("record 'clip7'") && Catch::Contains("feature dim 100"));
+  FloatArray bad = joints;
+  bad.data[5] = std::nanf("");
+  CHECK_THROWS_WITH(record_joints(Record::joints("clip8", bad), got),
+                    Catch::Contains("record 'clip8'") && Catch::Contains("non-finite"));
+  CHECK_THROWS_WITH(record_joints(Record::joints("clip8", bad), got, "--bones"),
+                    Catch::StartsWith("--bones: ") && Catch::Contains("frame 0, joint 1"));
 }

@@ -2,6 +2,8 @@
 // recovery of joint positions (`recover_from_ric`). See shared/reference/humanml3d-features.md.
 #pragma once
 
+#include <string>
+
 #include "motion/core/array.h"
 #include "motion/core/skeleton.h"
 
@@ -50,5 +52,15 @@ void recover_root(const DoubleArray& features, DoubleArray* root_rot, DoubleArra
 // with the skeleton's D, N >= 1 and every value finite.
 void check_features(const FloatArray& a, const Skeleton& skel, const std::string& what);
 void check_joints(const FloatArray& a, const Skeleton& skel, const std::string& what);
+
+struct Record;
+
+// The joint positions [T, J, 3] of a record, in float64: a joints record's own, or its
+// unnormalized features recovered (`recover_joints`, in float32 as the renderer and the tools
+// do). Returns false and leaves `out` alone for any other record (tokens, normalized features,
+// text). Throws motion::Error starting "<what>: " (default: "record '<name>'") on features of a
+// width that is no skeleton's, joints that are not [T, J, 3] of a known skeleton, or non-finite
+// values.
+bool record_joints(const Record& r, DoubleArray& out, const std::string& what = "");
 
 }  // namespace motion
