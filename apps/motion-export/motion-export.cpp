@@ -9,6 +9,7 @@
 #include "common/bone_flags.h"
 #include "common/record_io.h"
 #include "motion/core/features.h"
+#include "motion/core/record.h"
 #include "motion/data/amass.h"
 #include "motion/interchange/bvh.h"
 #include "motion/interchange/foot_cleanup.h"
@@ -19,12 +20,6 @@
 using namespace motion;
 
 namespace {
-
-DoubleArray to_double(const FloatArray& a) {
-  DoubleArray d(a.shape);
-  for (size_t i = 0; i < a.data.size(); ++i) d.data[i] = a.data[i];
-  return d;
-}
 
 std::string output_path(const std::string& out, const std::string& name, size_t index, size_t count) {
   if (count <= 1) return out;
@@ -90,22 +85,11 @@ int main(int argc, char** argv) {
     for (size_t i = 0; i < records.size(); ++i) {
       Record& r = records[i];
       const std::string what = fmt::format("record {} ('{}')", i, r.name);
+      DoubleArray j = require_record_joints(r, what);
       DoubleArray contacts;
-      FloatArray joints;
-      if (r.kind == RecordKind::kFeatures) {
-        const FloatArray f = r.floats();
-        const Skeleton& skel = Skeleton::by_feature_dim(static_cast<int>(f.dim(1)));
-        check_features(f, skel, what);
-        joints = recover_joints(f, skel);
-        contacts = contacts_from_features(f);
-      } else if (r.kind == RecordKind::kJoints) {
-        joints = r.floats();
-      } else {
-        throw Error(fmt::format("{}: expected joints or features, got {}", what, record_kind_name(r.kind)));
-      }
-      const Skeleton& skel = Skeleton::by_joint_count(static_cast<int>(joints.ndim() == 3 ? joints.dim(1) : 0));
-      check_joints(joints, skel, what);
-      DoubleArray j = project_bone_lengths(skel, to_double(joints), parse_bone_length_mode(bones));
+      if (r.kind == RecordKind::kFeatures) contacts = contacts_from_features(r.floats());
+      const Skeleton& skel = Skeleton::by_joint_count(static_cast<int>(j.dim(1)));
+      j = project_bone_lengths(skel, j, parse_bone_length_mode(bones));
       if (fix) {
         if (contacts.data.empty()) contacts = contacts_from_joints(skel, j);
         const double before = foot_skating_cm_s(skel, j, contacts, r.fps);

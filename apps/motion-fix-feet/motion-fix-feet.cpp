@@ -6,6 +6,7 @@
 #include "common/args.h"
 #include "common/record_io.h"
 #include "motion/core/features.h"
+#include "motion/core/record.h"
 #include "motion/interchange/foot_cleanup.h"
 
 using namespace motion;
@@ -52,23 +53,10 @@ int main(int argc, char** argv) {
     auto src = app::open_input(input, common.split, RecordKind::kJoints);
     auto sink = app::open_output(common.output);
     app::for_each_record(*src, [&](Record& r) {
-      FloatArray joints;
+      const DoubleArray j = require_record_joints(r, "input");
       DoubleArray contacts;
-      if (r.kind == RecordKind::kFeatures) {
-        const FloatArray f = r.floats();
-        const Skeleton& skel = Skeleton::by_feature_dim(static_cast<int>(f.dim(1)));
-        check_features(f, skel, "features");
-        joints = recover_joints(f, skel);
-        contacts = contacts_from_features(f);
-      } else if (r.kind == RecordKind::kJoints) {
-        joints = r.floats();
-      } else {
-        throw Error(fmt::format("expected joints or features, got {}", record_kind_name(r.kind)));
-      }
-      const Skeleton& skel = Skeleton::by_joint_count(static_cast<int>(joints.ndim() == 3 ? joints.dim(1) : 0));
-      check_joints(joints, skel, "joints");
-      DoubleArray j(joints.shape);
-      for (size_t i = 0; i < j.data.size(); ++i) j.data[i] = joints.data[i];
+      if (r.kind == RecordKind::kFeatures) contacts = contacts_from_features(r.floats());
+      const Skeleton& skel = Skeleton::by_joint_count(static_cast<int>(j.dim(1)));
       nlohmann::json report = {{"contacts", contacts.data.empty() || recompute ? "joints" : "features"}};
       if (contacts.data.empty() || recompute) {
         const DoubleArray given = contacts;

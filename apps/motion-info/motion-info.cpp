@@ -47,7 +47,7 @@ nlohmann::json summarize(const motion::Record& r, int64_t index) {
 }
 
 const motion::Skeleton& skeleton_of(const motion::DoubleArray& joints) {
-  return motion::Skeleton::by_joint_count(static_cast<int>(joints.ndim() == 3 ? joints.dim(1) : 0));
+  return motion::Skeleton::by_joint_count(static_cast<int>(joints.dim(1)));  // record_joints: [T, J, 3]
 }
 
 // The spread of the bone lengths over the frames (joints, or features recovered to joints).
@@ -66,7 +66,7 @@ void add_bone_spread(const motion::Record& r, nlohmann::json& j) {
 void add_root_rise(const motion::Record& r, nlohmann::json& j, double rise_m) {
   motion::DoubleArray d;
   if (!motion::record_joints(r, d, "--root")) return;
-  if (d.ndim() == 3 && d.dim(0) < 2) return;  // one frame: nothing to measure
+  if (d.dim(0) < 2) return;  // one frame: nothing to measure
   const auto rr = motion::root_rise(skeleton_of(d), d, rise_m);
   j["root_standing_m"] = rr.standing_m;
   j["root_standing_frames"] = rr.standing_frames;

@@ -74,3 +74,8 @@ bipo_app_test(export/help_bone_lengths COMMAND motion-export --help
 bipo_app_test(joints/bone_lengths COMMAND sh -c
   "test -d ${IX_SAMPLE} || exit 77\nmotion-joints ${IX_SAMPLE}/new_joint_vecs/012314.npy --bone-lengths clip | motion-info --bones\nmotion-joints ${IX_SAMPLE}/new_joint_vecs/012314.npy --bone-lengths bogus || echo failed-ok"
   PASS_REGEX "joints +float32 \\([0-9]+, 22, 3\\).*bone std/mean 0.0000 \\(worst 0.0000, .*--bone-lengths: bogus not in \\{clip,skeleton,off\\}.*failed-ok")
+# Normalized features are no positions: motion-fix-feet and motion-export refuse them by name
+# instead of recovering joints from them.
+bipo_app_test(fix_feet/normalized_features COMMAND sh -c
+  "test -d ${IX_SAMPLE} || exit 77\nmotion-norm ${IX_SAMPLE}/new_joint_vecs/012314.npy --stats ${IX_SAMPLE} | motion-fix-feet -o ${IX_TMP}/n.bipo || echo failed-ok\nmotion-norm ${IX_SAMPLE}/new_joint_vecs/012314.npy --stats ${IX_SAMPLE} | motion-export - -o ${IX_TMP}/n.bvh || echo failed-ok\ntest -e ${IX_TMP}/n.bvh || echo no-output"
+  PASS_REGEX "motion-fix-feet: error: .*input: expected joints or unnormalized features, got features that are normalized \\(motion-norm --inverse first\\)\nfailed-ok\nmotion-export: error: .*expected joints or unnormalized features, got features that are normalized.*\nfailed-ok\nno-output")

@@ -468,6 +468,20 @@ void check_joints(const FloatArray& a, const Skeleton& skel, const std::string& 
   check_joints_impl(a, skel, what, 1);
 }
 
+namespace {
+
+// The skeleton that `pick` chooses; its error gets `what` in front.
+template <typename Pick>
+const Skeleton& skeleton_in_context(const std::string& what, Pick pick) {
+  try {
+    return pick();
+  } catch (const std::exception& e) {
+    rethrow_with_context(what, e);
+  }
+}
+
+}  // namespace
+
 bool record_joints(const Record& r, DoubleArray& out, const std::string& what_in) {
   const std::string what = what_in.empty() ? fmt::format("record '{}'", r.name) : what_in;
   const bool features = r.kind == RecordKind::kFeatures && !r.meta.value("normalized", false);
@@ -476,28 +490,32 @@ bool record_joints(const Record& r, DoubleArray& out, const std::string& what_in
   if (features) {
     if (joints.ndim() != 2)
       throw Error(fmt::format("{}: expected features [N, D], got {}", what, shape_str(joints.shape)));
-    const Skeleton* skel = nullptr;
-    try {
-      skel = &Skeleton::by_feature_dim(static_cast<int>(joints.dim(1)));
-    } catch (const std::exception& e) {
-      rethrow_with_context(what, e);
-    }
-    check_features(joints, *skel, what);
-    joints = recover_joints(joints, *skel);
+    const Skeleton& skel = skeleton_in_context(
+        what, [&]() -> const Skeleton& { return Skeleton::by_feature_dim(static_cast<int>(joints.dim(1))); });
+    check_features(joints, skel, what);
+    joints = recover_joints(joints, skel);
   } else {
     if (joints.ndim() != 3 || joints.dim(2) != 3)
       throw Error(fmt::format("{}: expected joints [T, J, 3], got {}", what, shape_str(joints.shape)));
-    const Skeleton* skel = nullptr;
-    try {
-      skel = &Skeleton::by_joint_count(static_cast<int>(joints.dim(1)));
-    } catch (const std::exception& e) {
-      rethrow_with_context(what, e);
-    }
-    check_joints(joints, *skel, what);
+    check_joints(joints,
+                 skeleton_in_context(what, [&]() -> const Skeleton& {
+                   return Skeleton::by_joint_count(static_cast<int>(joints.dim(1)));
+                 }),
+                 what);
   }
   out = DoubleArray(joints.shape);
   for (size_t i = 0; i < out.data.size(); ++i) out.data[i] = joints.data[i];
   return true;
+}
+
+DoubleArray require_record_joints(const Record& r, const std::string& what_in) {
+  DoubleArray out;
+  if (record_joints(r, out, what_in)) return out;
+  const std::string what = what_in.empty() ? fmt::format("record '{}'", r.name) : what_in;
+  const bool normalized = r.kind == RecordKind::kFeatures;
+  throw Error(fmt::format("{}: expected joints or unnormalized features, got {}{}", what,
+                          record_kind_name(r.kind),
+                          normalized ? " that are normalized (motion-norm --inverse first)" : ""));
 }
 
 }  // namespace motion

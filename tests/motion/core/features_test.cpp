@@ -353,3 +353,16 @@ TEST_CASE("record_joints gives a joints record's joints and recovers unnormalize
   CHECK_THROWS_WITH(record_joints(Record::joints("clip8", bad), got, "--bones"),
                     Catch::StartsWith("--bones: ") && Catch::Contains("frame 0, joint 1"));
 }
+
+TEST_CASE("require_record_joints names what it needed and what it got", "[features][record]") {
+  const DoubleArray P = synthetic_motion(Skeleton::t2m(), 20, 3);
+  FloatArray joints(P.shape);
+  for (size_t i = 0; i < P.data.size(); ++i) joints.data[i] = static_cast<float>(P.data[i]);
+  CHECK(require_record_joints(Record::joints("j", joints)).shape == joints.shape);
+  CHECK_THROWS_WITH(require_record_joints(Record::tokens("clip3", Array<int32_t>({6, 4}))),
+                    "record 'clip3': expected joints or unnormalized features, got tokens");
+  Record normalized = Record::features("clip4", extract_features(joints));
+  normalized.meta["normalized"] = true;
+  CHECK_THROWS_WITH(require_record_joints(normalized, "input"),
+                    Catch::StartsWith("input: expected joints or unnormalized features, got features that are normalized"));
+}

@@ -63,4 +63,8 @@ struct Record;
 // values.
 bool record_joints(const Record& r, DoubleArray& out, const std::string& what = "");
 
+// As record_joints, but any other record is an error too: "<what>: expected joints or
+// unnormalized features, got tokens" (or "... got features that are normalized ...").
+DoubleArray require_record_joints(const Record& r, const std::string& what = "");
+
 }  // namespace motion
