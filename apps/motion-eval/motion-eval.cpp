@@ -24,7 +24,7 @@ int eval_main(int argc, char** argv) {
                "repeats). Progress goes to stderr.",
                "motion-eval"};
   std::string data, evaluator_path, glove, glove_prefix = "our_vab", mean_path, std_path;
-  std::string output = "-", task = "t2m", model_path, tokenizer_path, text_encoder, mm = "on", label;
+  std::string output = "-", task = "t2m", model_path, tokenizer_path, text_encoder, mm = "on", label, kept = "segments";
   bool json = false, real_only = false, no_refine = false;
   bipo::EvalOptions opt;
   cli.add_option("--data", data, "Dataset folder (HumanML3D layout: <split>.txt, new_joint_vecs/, texts/)")
@@ -60,6 +60,11 @@ int eval_main(int argc, char** argv) {
                  "suffix (Table 2)")
       ->check(CLI::IsMember({"t2m", "recon", "inpaint", "outpaint", "prefix", "suffix"}))
       ->capture_default_str();
+  cli.add_option("--kept-encoding", kept, "Editing: how the kept frames become codes. segments: each kept "
+                 "segment alone, zero padded at a cut (BAMM's protocol); edge: each alone, extended at a cut "
+                 "by copies of its frame there; whole: the whole GT clip, as motion-edit encodes a motion (codes "
+                 "near a cut see GT frames being regenerated). docs/evaluator.md")
+      ->check(CLI::IsMember({"segments", "edge", "whole"}))->capture_default_str();
   cli.add_option("--model", model_path, "BiPO transformer (default: the shipped models/bipo.safetensors)");
   cli.add_option("--tokenizer", tokenizer_path, "Tokenizer (default: the one the model records, or "
                  "tokenizer.tok beside it; --task recon: the shipped models/tokenizer.tok)");
@@ -110,7 +115,7 @@ int eval_main(int argc, char** argv) {
   if (!real_only) {
     bipo::keep_freed_memory();
     auto method = bipo::make_eval_method(task, model_path, tokenizer_path, text_encoder, norm, opt.seed, !no_refine,
-                                         label, [](const std::string& m) { app::warn("{}", m); }, refine_passes);
+                                         label, [](const std::string& m) { app::warn("{}", m); }, refine_passes, kept);
     source = std::move(method.source);
     extra = method.json_fields;
     if (opt.mm && task != "t2m") {

@@ -147,10 +147,27 @@ std::vector<KeptSegment> kept_segments(EditTask task, int64_t m, int64_t M, int 
   throw Error("edit task: unknown task");
 }
 
+KeptEncoding parse_kept_encoding(const std::string& name) {
+  if (name == "segments") return KeptEncoding::kSegments;
+  if (name == "edge") return KeptEncoding::kEdge;
+  if (name == "whole") return KeptEncoding::kWhole;
+  throw Error(fmt::format("unknown kept encoding '{}' (expected segments, edge or whole)", name));
+}
+
+const char* kept_encoding_name(KeptEncoding e) {
+  switch (e) {
+    case KeptEncoding::kSegments: return "segments";
+    case KeptEncoding::kEdge: return "edge";
+    case KeptEncoding::kWhole: return "whole";
+  }
+  return "?";
+}
+
 EditSource::EditSource(std::string name, EditTask task, BipoTransformer model, std::shared_ptr<Tokenizer> tokenizer,
-                       std::shared_ptr<TextEncoder> text, motion::Normalizer eval_norm, SampleOptions opts)
+                       std::shared_ptr<TextEncoder> text, motion::Normalizer eval_norm, SampleOptions opts,
+                       KeptEncoding kept)
     : name_(std::move(name)), task_(task), model_(std::move(model)), tokenizer_(std::move(tokenizer)),
-      text_(std::move(text)), opts_(opts) {
+      text_(std::move(text)), opts_(opts), kept_(kept) {
   if (!model_ || !tokenizer_ || !text_)
     throw Error("edit source: needs a transformer, a tokenizer and a text encoder");
   check_vocabulary(*tokenizer_);
@@ -164,13 +181,15 @@ std::vector<EditRequest> EditSource::requests(const EvalBatch& batch) const {
   torch::NoGradGuard ng;
   const int64_t n = batch.motions.size(0), fpt = tokenizer_->frames_per_token();
   const int64_t t_max = model_->config().max_tokens();
-  // All kept segments of the batch are tokenized in one batched call (grouped by length).
+  // All kept segments of the batch are tokenized in one batched call (grouped by length). Slot j
+  // takes `count` codes of input j, from its code `skip`, to the item's position `token_begin`.
   struct Slot {
-    int64_t item, token_begin;
+    int64_t item, token_begin, skip, count;
   };
   std::vector<motion::FloatArray> segs;
   std::vector<Slot> slots;
   std::vector<int64_t> n_tokens(n);
+  const int64_t reach = (tokenizer_->config().receptive_field() + fpt - 1) / fpt * fpt;  // whole codes
   for (int64_t i = 0; i < n; ++i) {
     const auto gt = gt_motion(batch, i, mean_, std_);  // [m, D]
     const int64_t M = gt.size(0) / fpt;
@@ -182,15 +201,26 @@ std::vector<EditRequest> EditSource::requests(const EvalBatch& batch) const {
     for (const auto& s : kept_segments(task_, M * fpt, M, static_cast<int>(fpt))) {
       const int64_t len = s.frame_end - s.frame_begin;
       if (len < fpt) continue;
-      segs.push_back(to_float_array(gt.narrow(0, s.frame_begin, len)));
-      slots.push_back({i, s.token_begin});
+      auto seg = gt.narrow(0, s.frame_begin, len);
+      int64_t skip = 0;
+      if (kept_ == KeptEncoding::kWhole) {
+        seg = gt;
+        skip = s.token_begin;
+      } else if (kept_ == KeptEncoding::kEdge) {
+        const int64_t left = s.frame_begin > 0 ? reach : 0, right = s.frame_end < gt.size(0) ? reach : 0;
+        seg = torch::cat({seg.narrow(0, 0, 1).expand({left, seg.size(1)}), seg,
+                          seg.narrow(0, len - 1, 1).expand({right, seg.size(1)})});
+        skip = left / fpt;
+      }
+      segs.push_back(to_float_array(seg.contiguous()));
+      slots.push_back({i, s.token_begin, skip, len / fpt});
     }
   }
   const auto codes = tokenizer_->tokenize(segs);
   std::vector<torch::Tensor> tokens(n);
   for (int64_t i = 0; i < n; ++i) tokens[i] = torch::full({kNumParts, n_tokens[i]}, -1, torch::kLong);
   for (size_t j = 0; j < slots.size(); ++j) {
-    const auto c = to_tensor(codes[j]).to(torch::kLong);  // [6, len / fpt]
+    const auto c = to_tensor(codes[j]).to(torch::kLong).narrow(1, slots[j].skip, slots[j].count);  // [6, len / fpt]
     auto& t = tokens[slots[j].item];
     const int64_t k = std::min<int64_t>(c.size(1), t.size(1) - slots[j].token_begin);
     t.narrow(1, slots[j].token_begin, k).copy_(c.narrow(1, 0, k));
@@ -231,14 +261,21 @@ std::pair<torch::Tensor, torch::Tensor> EditSource::generate(const EvalBatch& ba
 EvalMethod make_eval_method(const std::string& task, const std::string& model_path, const std::string& tokenizer_path,
                             std::string text_spec, const motion::Normalizer& norm, uint64_t seed, bool refine,
                             const std::string& label, const std::function<void(const std::string&)>& warn,
-                            int64_t refine_passes) {
+                            int64_t refine_passes, const std::string& kept_encoding) {
   SampleOptions so;  // the protocol: categorical, temperature 1, no top-k, refinement on
   so.seed = seed;
   so.refine = refine;
   so.refine_passes = refine_passes;
-  const std::string how = !refine ? ", no refinement"
-                          : refine_passes > 0 ? fmt::format(", {} refine passes", refine_passes)
-                                              : "";
+  const auto kept = parse_kept_encoding(kept_encoding);
+  const bool editing = task != "t2m" && task != "recon";
+  if (!editing && kept != KeptEncoding::kSegments)
+    throw Error(fmt::format("kept encoding '{}' is for the editing tasks, not '{}'", kept_encoding, task));
+  const std::string how = (!refine ? std::string(", no refinement")
+                           : refine_passes > 0 ? fmt::format(", {} refine passes", refine_passes)
+                                               : std::string()) +
+                          (kept == KeptEncoding::kEdge    ? ", kept frames edge-padded"
+                           : kept == KeptEncoding::kWhole ? ", kept codes from the whole clip"
+                                                          : "");
   if (task == "recon") {
     std::shared_ptr<Tokenizer> tok;
     if (tokenizer_path.empty() && !model_path.empty())
@@ -256,14 +293,16 @@ EvalMethod make_eval_method(const std::string& task, const std::string& model_pa
   if (rec != model.meta.end() && !rec->second.empty() && rec->second != text->hash() && warn)
     warn(fmt::format("the model was trained with text encoder {}, '{}' is {}", rec->second, text_spec, text->hash()));
   const std::string mname = std::filesystem::path(model.path).filename().string();
-  const std::string extra = fmt::format(R"(, "model": {}, "tokenizer": "{}", "text_encoder": {})",
+  const std::string extra = fmt::format(R"(, "model": {}, "tokenizer": "{}", "text_encoder": {}{})",
                                         nlohmann::json(mname).dump(), model.tokenizer->hash(),
-                                        nlohmann::json(text->name()).dump());
+                                        nlohmann::json(text->name()).dump(),
+                                        editing ? fmt::format(R"(, "kept_encoding": "{}")", kept_encoding) : "");
   const std::string method = task == "t2m" ? "BiPO" : "BiPO " + task;
   const std::string name = label.empty() ? fmt::format("{} (ours, {}{})", method, mname, how) : label;
   if (task == "t2m")
     return {std::make_unique<T2MSource>(name, model.transformer, model.tokenizer, text, norm, so), extra};
-  return {std::make_unique<EditSource>(name, parse_edit_task(task), model.transformer, model.tokenizer, text, norm, so),
+  return {std::make_unique<EditSource>(name, parse_edit_task(task), model.transformer, model.tokenizer, text, norm, so,
+                                       kept),
           extra};
 }
 

@@ -72,6 +72,20 @@ int VQConfig::total_input_dim() const {
   return n;
 }
 
+int VQConfig::receptive_field() const {
+  // The encoder (vqvae.cpp): conv k3; per stage a conv k = 2 * stride, stride `stride_t`, then
+  // `depth` dilated k3 convolutions; a last conv k3. Each layer of kernel k and dilation d adds
+  // (k - 1) * d * (the input frames between two of its inputs).
+  int rf = 1, jump = 1;
+  rf += 2 * jump;
+  for (int i = 0; i < down_t; ++i) {
+    rf += (2 * stride_t - 1) * jump;
+    jump *= stride_t;
+    for (int j = 0, d = 1; j < depth; ++j, d *= dilation_growth_rate) rf += 2 * d * jump;
+  }
+  return rf + 2 * jump;
+}
+
 void VQConfig::validate() const {
   auto bad = [](const std::string& field, const std::string& value, const char* rule) {
     throw Error(fmt::format("VQ config: {} = {}: {}", field, value, rule));

@@ -7,6 +7,8 @@ bipo_app_test(motion-eval-missing-data COMMAND motion-eval --evaluator x --glove
   PASS_REGEX "--data is required")
 bipo_app_test(motion-eval-bad-mm COMMAND motion-eval --data d --evaluator x --glove y --mm maybe
   PASS_REGEX "--mm: maybe not in")
+bipo_app_test(motion-eval-bad-kept COMMAND motion-eval --data d --evaluator x --glove y --kept-encoding zeros
+  PASS_REGEX "--kept-encoding: zeros not in")
 bipo_app_test(motion-eval-bad-repeats COMMAND motion-eval --data d --evaluator x --glove y --repeats 0
   PASS_REGEX "--repeats")
 
@@ -69,9 +71,14 @@ if(TARGET motion-synth AND TARGET motion-train-vq AND TARGET motion-tokenize AND
     PASS_REGEX "\\| BiPO tokenizer reconstruction \\([0-9a-f]+\\) \\| 0\\.[0-9]")
   bipo_app_test(motion-eval-inpaint-tiny COMMAND motion-eval ${_em_args} --task inpaint
     PASS_REGEX "\\| BiPO inpaint \\(ours, tiny.safetensors\\) \\| 0\\.[0-9]")
+  # --kept-encoding: the row and the JSON header say which; t2m refuses it by name.
+  bipo_app_test(motion-eval-prefix-edge COMMAND motion-eval ${_em_args} --task prefix --kept-encoding edge --json
+    PASS_REGEX "\"kept_encoding\": \"edge\".*\"method\": \"BiPO prefix \\(ours, tiny.safetensors, kept frames edge-padded\\)\"")
+  bipo_app_test(motion-eval-kept-t2m COMMAND motion-eval ${_em_args} --kept-encoding whole
+    PASS_REGEX "motion-eval: error: kept encoding 'whole' is for the editing tasks, not 't2m'")
   bipo_app_test(motion-eval-bad-tokenizer COMMAND motion-eval ${_em_base} --tokenizer ${_em}/nope.tok
     PASS_REGEX "motion-eval: error: .*nope.tok")
-  foreach(t t2m-tiny t2m-deterministic t2m-progress t2m-json t2m-mm t2m-mm-off label recon-tiny inpaint-tiny bad-tokenizer)
+  foreach(t t2m-tiny t2m-deterministic t2m-progress t2m-json t2m-mm t2m-mm-off label recon-tiny inpaint-tiny prefix-edge kept-t2m bad-tokenizer)
     set_tests_properties(app/motion-eval-${t} PROPERTIES FIXTURES_REQUIRED motion_eval_model)
   endforeach()
 endif()

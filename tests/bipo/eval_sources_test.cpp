@@ -301,3 +301,58 @@ TEST_CASE("edit sources keep the GT length and are deterministic", "[eval_source
     }
   }
 }
+
+TEST_CASE("kept encodings: segments and edge read only the kept frames, whole the whole clip", "[eval_sources]") {
+  Fixture fx;
+  auto tok = tiny_tokenizer();
+  auto model = tiny_transformer();
+  auto text = std::make_shared<HashText>();
+  SampleOptions so;
+  const auto& b = fx.batches.at(0);
+  const int64_t reach = (tok->config().receptive_field() + 3) / 4 * 4;
+  auto unnormalized = [&](const EvalBatch& eb, int64_t i, int64_t from, int64_t n) {
+    return eb.motions[i].narrow(0, from, n) * 2.0 + 0.1;  // the fixture's evaluator statistics
+  };
+  bool whole_sees_gt = false;
+  for (auto task : {EditTask::kInpaint, EditTask::kOutpaint, EditTask::kPrefix, EditTask::kSuffix}) {
+    INFO(edit_task_name(task));
+    // The same batch with every frame that no segment keeps replaced by noise.
+    EvalBatch noisy = b;
+    noisy.motions = b.motions.clone();
+    for (int64_t i = 0; i < b.motions.size(0); ++i) {
+      const int64_t m = b.m_lens[i].item<int64_t>();
+      auto keep = torch::zeros({m}, torch::kBool);
+      for (const auto& k : kept_segments(task, m, m / 4)) keep.narrow(0, k.frame_begin, k.frame_end - k.frame_begin).fill_(true);
+      auto rows = noisy.motions[i].narrow(0, 0, m);
+      rows.copy_(torch::where(keep.unsqueeze(1), rows, torch::randn_like(rows) * 3.0));
+    }
+    EditSource seg("e", task, model, tok, text, fx.norm, so, KeptEncoding::kSegments);
+    EditSource edge("e", task, model, tok, text, fx.norm, so, KeptEncoding::kEdge);
+    EditSource whole("e", task, model, tok, text, fx.norm, so, KeptEncoding::kWhole);
+    const auto rs = seg.requests(b), re = edge.requests(b), rw = whole.requests(b);
+    const auto ns = seg.requests(noisy), ne = edge.requests(noisy), nw = whole.requests(noisy);
+    for (size_t i = 0; i < rs.size(); ++i) {
+      const int64_t ii = static_cast<int64_t>(i), m = b.m_lens[ii].item<int64_t>(), M = m / 4;
+      CHECK(torch::equal(rs[i].tokens, ns[i].tokens));
+      CHECK(torch::equal(re[i].tokens, ne[i].tokens));
+      whole_sees_gt = whole_sees_gt || !torch::equal(rw[i].tokens, nw[i].tokens);
+      CHECK(torch::equal(re[i].regenerate_mask(), rs[i].regenerate_mask()));
+      CHECK(torch::equal(rw[i].regenerate_mask(), rs[i].regenerate_mask()));
+      const auto all = to_tensor(tok->tokenize(to_float_array(unnormalized(b, ii, 0, m)))).to(torch::kLong);
+      for (const auto& k : kept_segments(task, m, M)) {
+        const int64_t len = k.frame_end - k.frame_begin, n = len / 4;
+        if (n == 0) continue;
+        CHECK(torch::equal(rw[i].tokens.narrow(1, k.token_begin, n), all.narrow(1, k.token_begin, n)));
+        const auto f = unnormalized(b, ii, k.frame_begin, len);
+        const int64_t left = k.frame_begin > 0 ? reach : 0, right = k.frame_end < m ? reach : 0;
+        const auto ext = torch::cat({f.narrow(0, 0, 1).repeat({left, 1}), f, f.narrow(0, len - 1, 1).repeat({right, 1})});
+        const auto codes = to_tensor(tok->tokenize(to_float_array(ext.contiguous()))).to(torch::kLong);
+        CHECK(torch::equal(re[i].tokens.narrow(1, k.token_begin, n), codes.narrow(1, left / 4, n)));
+      }
+    }
+  }
+  CHECK(whole_sees_gt);  // the regenerated span's GT reaches the codes next to a cut
+  CHECK_THROWS_WITH(parse_kept_encoding("zeros"), Contains("segments, edge or whole"));
+  for (auto e : {KeptEncoding::kSegments, KeptEncoding::kEdge, KeptEncoding::kWhole})
+    CHECK(parse_kept_encoding(kept_encoding_name(e)) == e);
+}

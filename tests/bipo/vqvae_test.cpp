@@ -190,3 +190,24 @@ TEST_CASE("vq-vae matches the official code on the parity window (safetensors)",
             "vq.safetensors");
   check_parity(net);
 }
+
+TEST_CASE("receptive_field is the span of input frames one code depends on", "[vqvae]") {
+  CHECK(VQConfig::paper().receptive_field() == 176);
+  // Measured: the frames whose gradient reaches one latent in the middle of a long clip.
+  for (auto [down_t, depth, growth] : {std::tuple{2, 1, 3}, std::tuple{1, 2, 2}, std::tuple{2, 3, 3}}) {
+    VQConfig c = VQConfig::uniform(8, 8);
+    c.down_t = down_t;
+    c.depth = depth;
+    c.dilation_growth_rate = growth;
+    INFO("down_t " << down_t << " depth " << depth << " growth " << growth);
+    torch::manual_seed(5);
+    Encoder enc(c.parts[1], c);
+    const int64_t T = 4 * c.receptive_field();
+    auto x = torch::randn({1, c.parts[1].input_dim, T}, torch::requires_grad());
+    auto z = enc->forward(x);
+    z.select(2, z.size(2) / 2).sum().backward();
+    const auto used = x.grad().abs().sum(1).squeeze(0).ne(0).nonzero().squeeze(1);
+    REQUIRE(used.numel() > 0);
+    CHECK(used.max().item<int64_t>() - used.min().item<int64_t>() + 1 == c.receptive_field());
+  }
+}

@@ -87,7 +87,27 @@ struct KeptSegment {
 // when m is not frames_per_token * M or M < 2.
 std::vector<KeptSegment> kept_segments(EditTask task, int64_t m, int64_t M, int frames_per_token = 4);
 
-// Editing (Table 2): per item, the kept segments of the GT are tokenized, END is written at M,
+// How an editing evaluation encodes the kept frames into codes (motion-eval --kept-encoding).
+enum class KeptEncoding {
+  // Each kept segment on its own (BAMM's protocol, the default). The encoder zero pads the
+  // segment at a cut as at a clip's ends, so the codes next to a cut read like the end (or the
+  // start) of a motion; a model that has learned that such codes come before END expects the
+  // motion to stop there.
+  kSegments,
+  // Each kept segment on its own, first extended at each cut by VQConfig::receptive_field()
+  // copies of its frame at the cut (176 frames for the paper's configuration), so that no code of
+  // it sees the zero padding. Uses no frame outside the segment.
+  kEdge,
+  // The whole GT clip encoded once, the codes taken at the kept positions: what motion-edit does
+  // with a motion it is given. Codes near a cut see GT frames of the span being regenerated
+  // (the encoder's receptive field), so the GT leaks into the edit a little.
+  kWhole,
+};
+// "segments", "edge", "whole"; throws bipo::Error listing them.
+KeptEncoding parse_kept_encoding(const std::string& name);
+const char* kept_encoding_name(KeptEncoding e);
+
+// Editing (Table 2): per item, the kept segments of the GT are tokenized (as `kept` says), END is written at M,
 // and the other positions < M are filled by bipo::edit_tokens (one bidirectional pass per
 // position, END banned, conditioned on the caption) in one call per batch; the length stays M.
 // The regenerated windows are task_windows(task, M) widened to every position no segment fills
@@ -95,7 +115,8 @@ std::vector<KeptSegment> kept_segments(EditTask task, int64_t m, int64_t M, int 
 class EditSource : public MotionSource {
  public:
   EditSource(std::string name, EditTask task, BipoTransformer model, std::shared_ptr<Tokenizer> tokenizer,
-             std::shared_ptr<TextEncoder> text, motion::Normalizer eval_norm, SampleOptions opts);
+             std::shared_ptr<TextEncoder> text, motion::Normalizer eval_norm, SampleOptions opts,
+             KeptEncoding kept = KeptEncoding::kSegments);
   std::string name() const override { return name_; }
   std::pair<torch::Tensor, torch::Tensor> generate(const EvalBatch& batch, int64_t sample) override;
   void seek(uint64_t call) override { n_calls_ = call; }
@@ -111,6 +132,7 @@ class EditSource : public MotionSource {
   std::shared_ptr<TextEncoder> text_;
   torch::Tensor mean_, std_;
   SampleOptions opts_;
+  KeptEncoding kept_;
   uint64_t n_calls_ = 0;
 };
 
@@ -126,12 +148,13 @@ struct EvalMethod {
 // differs from the recorded one goes to `warn`). Sampling is the protocol's (categorical,
 // temperature 1, no top-k) with `seed`, refinement as `refine` in `refine_passes` passes (0 = the
 // official decoding; SampleOptions::refine_passes). label "" = "BiPO (ours, <model file>)" and
-// the like.
+// the like. kept_encoding: an editing task's KeptEncoding by name; anything but "segments" with
+// t2m or recon throws bipo::Error.
 EvalMethod make_eval_method(const std::string& task, const std::string& model_path, const std::string& tokenizer_path,
                             std::string text_spec, const motion::Normalizer& eval_norm, uint64_t seed, bool refine,
                             const std::string& label,
                             const std::function<void(const std::string&)>& warn = nullptr,
-                            int64_t refine_passes = 0);
+                            int64_t refine_passes = 0, const std::string& kept_encoding = "segments");
 
 // The evaluator's word vectors: the GloVe folder `glove` (files <prefix>_...) when given, else
 // the vectors stored in an evaluator trained by motion-train-eval. Throws bipo::Error when there

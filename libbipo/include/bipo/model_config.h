@@ -50,6 +50,9 @@ struct VQConfig {
   int frames_per_token() const { return 1 << down_t; }  // 4
   int n_parts() const { return static_cast<int>(parts.size()); }
   int total_input_dim() const;  // 287 for HumanML3D (joint 9 three times)
+  // The encoder's receptive field in input frames: how many consecutive frames one code depends
+  // on (176 for the paper's configuration). Frames farther than this from a code do not change it.
+  int receptive_field() const;
 
   // Our JSON form: {"parts": [{"name", "input_dim", "width", "code_dim", "n_codes"}...],
   // "down_t", "stride_t", "depth", "dilation_growth_rate", "mu"}.
