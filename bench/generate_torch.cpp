@@ -153,7 +153,7 @@ int main(int argc, char** argv) {
     cfg.embed_dim = 64;
     cfg.num_layers = 4;
     cfg.n_head = 4;
-  } else if (config == "default") {  // the shipped models/bipo.safetensors
+  } else if (config == "default") {  // 6 x 64: the shipped models/bipo.safetensors until 2026-12-18 (now 6 x 128)
     cfg.embed_dim = 64;
     cfg.num_layers = 2;
     cfg.n_head = 4;

@@ -8,8 +8,8 @@
 // Prints the seconds per step (median and min of N steps after W warm-up steps) and the process's
 // peak RSS. The warm-up steps take batches of WB rows (default B): a warm-up of one micro-batch
 // touches the activation memory and the optimizer state at a quarter of the cost at 64/16. --micro-batch M runs each batch as chunks of M rows with gradient accumulation (the
-// paper's batch of 64 needs ~33 GB in one piece). The shipped configuration is "default"
-// (6 x 64, 2 layers, 4 heads); "paper" is 6 x 256, 14 layers, 16 heads.
+// paper's batch of 64 needs ~33 GB in one piece). The shipped configuration until 2026-12-18 is "default"
+// (6 x 64, 2 layers, 4 heads; the shipped model is now 6 x 128); "paper" is 6 x 256, 14 layers, 16 heads.
 #include <sys/resource.h>
 #include <torch/torch.h>
 
@@ -78,7 +78,7 @@ int main(int argc, char** argv) {
     cfg.embed_dim = 64;
     cfg.num_layers = 4;
     cfg.n_head = 4;
-  } else if (config == "default") {  // the shipped models/bipo.safetensors
+  } else if (config == "default") {  // 6 x 64: the shipped models/bipo.safetensors until 2026-12-18 (now 6 x 128)
     cfg.embed_dim = 64;
     cfg.num_layers = 2;
     cfg.n_head = 4;

@@ -20,7 +20,8 @@
 #
 # Environment:
 #   the recipe     BIPO_ITERS 1200, BIPO_BATCH 32, BIPO_DIM 64, BIPO_LAYERS 2, BIPO_HEADS 4,
-#                  BIPO_LR 1e-3, BIPO_MILESTONES 900, BIPO_GAMMA 0.2, BIPO_EVAL_EVERY 500 (as train_default.sh)
+#                  BIPO_LR 1e-3, BIPO_MILESTONES 900, BIPO_GAMMA 0.2, BIPO_EVAL_EVERY 500: the
+#                  ablation's own defaults, smaller than the shipped transformer's (train_default.sh)
 #   SEEDS          "1": training seeds, each row trained once per seed ("1 2" for two)
 #   TRAIN_CLIPS    train on the first N clips of the train split only (the regime where PO, a
 #                  regulariser, should show): a dataset folder WORK_DIR/synthetic_firstN of links
@@ -68,6 +69,8 @@ if [ -n "${TRAIN_CLIPS:-}" ]; then
   fi
 fi
 mkdir -p "$adir"
+# The ablation's recipe (its table in docs/default-model.md); bipo_recipe.sh fills in the rest.
+: "${BIPO_DIM:=64}" "${BIPO_ITERS:=1200}" "${BIPO_MILESTONES:=900}"
 # shellcheck source=pipelines/bipo_recipe.sh
 source "$here/pipelines/bipo_recipe.sh"
 read -r -a seeds <<< "${SEEDS:-1}"
@@ -117,7 +120,7 @@ for seed in "${seeds[@]}"; do
   done
 done
 "$bin/motion-plot" "${curves[@]}" -y val_ar "${labels[@]}" \
-  --title "ablation: AR validation loss (${BIPO_ITERS:-1200} iterations, ${BIPO_DIM:-64} wide, ${BIPO_LAYERS:-2} layers${TRAIN_CLIPS:+, $TRAIN_CLIPS train clips})" \
+  --title "ablation: AR validation loss ($BIPO_ITERS iterations, $BIPO_DIM wide, $BIPO_LAYERS layers${TRAIN_CLIPS:+, $TRAIN_CLIPS train clips})" \
   --y-label "validation loss, AR pass" -o "$adir/ablation_val.png" --log-level warn
 # Each run is evaluated twice: AR only (--no-refine) and AR + refinement (the paper's decoding).
 # JOBS evaluations at once, each on one core (torch and OpenBLAS one thread each).

@@ -16,14 +16,17 @@
 #
 # Environment (the defaults are what made the shipped files):
 #   BIPO_BUILD    CMake build folder with bin/ (default: build)
-#   TEXT_EPOCHS   20      VQ_ITERS 1700    VQ_WARMUP 300    VQ_BATCH 64    EVAL_ITERS 1000
-#   VQ_MILESTONES 3000 (post-warm-up lr decay points, comma-separated)    VQ_GAMMA 0.05
-#   BIPO_ITERS    1200    BIPO_BATCH 32    BIPO_DIM 64    BIPO_LAYERS 2    BIPO_HEADS 4
-#   BIPO_LR       1e-3    BIPO_MILESTONES 900 (comma-separated)    BIPO_GAMMA 0.2    BIPO_EVAL_EVERY 500
+#   TEXT_EPOCHS   20      VQ_ITERS 8700    VQ_WARMUP 300    VQ_BATCH 64    EVAL_ITERS 1000
+#   VQ_MILESTONES 7700 (post-warm-up lr decay points, comma-separated)    VQ_GAMMA 0.05
+#   VQ_EVAL_EVERY 250 (the tokenizer kept is the one of the lowest validation MPJPE)
+#   BIPO_ITERS    4000    BIPO_BATCH 32    BIPO_DIM 128    BIPO_LAYERS 2    BIPO_HEADS 4
+#   BIPO_LR       1e-3    BIPO_MILESTONES 3000 (comma-separated)    BIPO_GAMMA 0.2    BIPO_EVAL_EVERY 500
 #   THREADS       2 (torch threads per job)
-#   RANKS         1: with N > 1, every trainer runs data-parallel as N processes of one thread
+#   RANKS         with N > 1, every trainer runs data-parallel as N processes of one thread
 #                 each (scripts/dist_local.sh; docs/distributed.md), the same training as one
-#                 process (the evaluator's dropout aside)
+#                 process but for the dropout draws, which are per rank. Unset: 1 for the text
+#                 encoder, the tokenizer and the evaluator, 2 for the transformer (BIPO_RANKS
+#                 sets that one alone), as the shipped files were made
 #   STEPS         "text vq eval bipo": the steps to run, in this order (e.g. STEPS=vq trains only
 #                 the tokenizer)
 # Each step is skipped when its output exists; delete the file to redo it. An interrupted run
@@ -40,13 +43,13 @@ models=${2:-$here/models}
 bin=$build/bin
 threads=${THREADS:-2}
 ranks=${RANKS:-1}
-launch=()
-if [ "$ranks" -gt 1 ]; then
-  launch=("$here/scripts/dist_local.sh" "$ranks" --threads 1 --)
-  vq_threads=1
-else
-  vq_threads=$threads
-fi
+bipo_ranks=${BIPO_RANKS:-${RANKS:-2}}
+set_launch() {  # the launch prefix for $1 ranks: none for 1
+  launch=()
+  if [ "$1" -gt 1 ]; then launch=("$here/scripts/dist_local.sh" "$1" --threads 1 --); fi
+}
+set_launch "$ranks"
+if [ "$ranks" -gt 1 ]; then vq_threads=1; else vq_threads=$threads; fi
 export RANKS=$ranks
 mkdir -p "$work" "$models"
 # The model records the text encoder as "builtin" (the models/ default), not as a path.
@@ -75,8 +78,8 @@ if step vq && [ ! -f "$models/tokenizer.tok" ]; then
   resume=()
   [ -f "$work/vq/last.state" ] && resume=(--resume) && echo "train_default.sh: resuming $work/vq" >&2
   "${launch[@]}" "$bin/motion-train-vq" "$data" -o "$work/vq" --root-width 32 --width 64 --batch "${VQ_BATCH:-64}" \
-    --warmup "${VQ_WARMUP:-300}" --iters "${VQ_ITERS:-1700}" --milestones "${VQ_MILESTONES:-3000}" \
-    --gamma "${VQ_GAMMA:-0.05}" --eval-every "${VQ_EVAL_EVERY:-500}" --val-clips 150 \
+    --warmup "${VQ_WARMUP:-300}" --iters "${VQ_ITERS:-8700}" --milestones "${VQ_MILESTONES:-7700}" \
+    --gamma "${VQ_GAMMA:-0.05}" --eval-every "${VQ_EVAL_EVERY:-250}" --val-clips 150 \
     --threads "$vq_threads" --seed 1 "${resume[@]}"
   cp "$work/vq/best.tok" "$models/tokenizer.tok"
 fi
@@ -86,9 +89,11 @@ if step eval && [ ! -f "$models/evaluator.safetensors" ]; then
     --size small --seed 123 --decomp-iters "${EVAL_ITERS:-1000}" --match-iters "${EVAL_ITERS:-1000}"
 fi
 
-# The transformer, +BA +PO, one torch thread per process, run folder $work/bipo; it writes the
-# checkpoint of the best validation loss.
+# The transformer, +BA +PO, one torch thread per process (BIPO_RANKS of them), run folder
+# $work/bipo; it writes the checkpoint of the best validation loss.
 if step bipo && [ ! -f "$models/bipo.safetensors" ]; then
+  set_launch "$bipo_ranks"
+  export RANKS=$bipo_ranks
   train_bipo train_default.sh "$data" "$work/bipo" "$models/bipo.safetensors" 1
   "$bin/motion-plot" "$work/bipo/log.csv" -y val_loss,val_ar --title "BiPO transformer: validation loss" \
     -o "$work/bipo/val.png" --log-level warn

@@ -65,11 +65,13 @@ bipo_corrupt_test(faults/corrupt_model [=[
   grep -F "data_offsets out of range" $TMP/refused.err
   set_len $M $TMP/m/bipo.safetensors 1099511627776
   refused "safetensors header length 1099511627776 exceeds the file size" gen
-  edit_header $M $TMP/m/bipo.safetensors 's/"shape":\[64\]/"shape":[17179869184,64]/'
-  refused "shape [17179869184, 64] F32 needs 4398046511104 bytes, offsets give 256" gen
-  edit_header $M $TMP/m/bipo.safetensors 's/"shape":\[64\]/"shape":[16777216,64]/'
-  refused "shape [16777216, 64] F32 needs 4294967296 bytes, offsets give 256" gen
-  edit_header $M $TMP/m/bipo.safetensors 's/"shape":\[64\]/"shape":[4611686018427387904,4]/'
+  # The first 1-D tensor of the header, W floats (the model's width), grown to absurd sizes.
+  W=$(grep -ao '"shape":\[[0-9]*\]' $M | head -n 1 | tr -dc 0-9)
+  edit_header $M $TMP/m/bipo.safetensors "s/\"shape\":\\[$W\\]/\"shape\":[17179869184,$W]/"
+  refused "shape [17179869184, $W] F32 needs $((17179869184 * W * 4)) bytes, offsets give $((W * 4))" gen
+  edit_header $M $TMP/m/bipo.safetensors "s/\"shape\":\\[$W\\]/\"shape\":[16777216,$W]/"
+  refused "shape [16777216, $W] F32 needs $((16777216 * W * 4)) bytes, offsets give $((W * 4))" gen
+  edit_header $M $TMP/m/bipo.safetensors "s/\"shape\":\\[$W\\]/\"shape\":[4611686018427387904,4]/"
   refused "is too large (its byte count overflows)" gen
   edit_header $M $TMP/m/bipo.safetensors 's/"tokenizer":"[0-9a-f]*"/"tokenizer":"0000000000000000"/'
   refused "was trained on tokens of tokenizer 0000000000000000, but" gen
