@@ -181,10 +181,11 @@ std::vector<EditRequest> EditSource::requests(const EvalBatch& batch) const {
   torch::NoGradGuard ng;
   const int64_t n = batch.motions.size(0), fpt = tokenizer_->frames_per_token();
   const int64_t t_max = model_->config().max_tokens();
-  // All kept segments of the batch are tokenized in one batched call (grouped by length). Slot j
-  // takes `count` codes of input j, from its code `skip`, to the item's position `token_begin`.
+  // All kept segments of the batch are tokenized in one batched call (grouped by length). A slot
+  // takes `count` codes of tokenizer input `input`, from its code `skip`, to the item's position
+  // `token_begin` (kWhole: the item's segments share one input, its whole clip).
   struct Slot {
-    int64_t item, token_begin, skip, count;
+    int64_t item, token_begin, input, skip, count;
   };
   std::vector<motion::FloatArray> segs;
   std::vector<Slot> slots;
@@ -198,29 +199,31 @@ std::vector<EditRequest> EditSource::requests(const EvalBatch& batch) const {
                               i < static_cast<int64_t>(batch.names.size()) ? batch.names[i] : std::to_string(i),
                               gt.size(0), M, t_max));
     n_tokens[i] = M;
+    if (kept_ == KeptEncoding::kWhole) segs.push_back(to_float_array(gt.contiguous()));
     for (const auto& s : kept_segments(task_, M * fpt, M, static_cast<int>(fpt))) {
       const int64_t len = s.frame_end - s.frame_begin;
       if (len < fpt) continue;
+      if (kept_ == KeptEncoding::kWhole) {
+        slots.push_back({i, s.token_begin, static_cast<int64_t>(segs.size()) - 1, s.token_begin, len / fpt});
+        continue;
+      }
       auto seg = gt.narrow(0, s.frame_begin, len);
       int64_t skip = 0;
-      if (kept_ == KeptEncoding::kWhole) {
-        seg = gt;
-        skip = s.token_begin;
-      } else if (kept_ == KeptEncoding::kEdge) {
+      if (kept_ == KeptEncoding::kEdge) {
         const int64_t left = s.frame_begin > 0 ? reach : 0, right = s.frame_end < gt.size(0) ? reach : 0;
         seg = torch::cat({seg.narrow(0, 0, 1).expand({left, seg.size(1)}), seg,
                           seg.narrow(0, len - 1, 1).expand({right, seg.size(1)})});
         skip = left / fpt;
       }
+      slots.push_back({i, s.token_begin, static_cast<int64_t>(segs.size()), skip, len / fpt});
       segs.push_back(to_float_array(seg.contiguous()));
-      slots.push_back({i, s.token_begin, skip, len / fpt});
     }
   }
   const auto codes = tokenizer_->tokenize(segs);
   std::vector<torch::Tensor> tokens(n);
   for (int64_t i = 0; i < n; ++i) tokens[i] = torch::full({kNumParts, n_tokens[i]}, -1, torch::kLong);
   for (size_t j = 0; j < slots.size(); ++j) {
-    const auto c = to_tensor(codes[j]).to(torch::kLong).narrow(1, slots[j].skip, slots[j].count);  // [6, len / fpt]
+    const auto c = to_tensor(codes[static_cast<size_t>(slots[j].input)]).to(torch::kLong).narrow(1, slots[j].skip, slots[j].count);  // [6, len / fpt]
     auto& t = tokens[slots[j].item];
     const int64_t k = std::min<int64_t>(c.size(1), t.size(1) - slots[j].token_begin);
     t.narrow(1, slots[j].token_begin, k).copy_(c.narrow(1, 0, k));

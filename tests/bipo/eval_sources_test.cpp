@@ -261,11 +261,17 @@ TEST_CASE("kept segments fill exactly the positions the task keeps", "[eval_sour
   }
 }
 
-TEST_CASE("edit sources keep the GT length and are deterministic", "[eval_sources]") {
+// What the edit-source tests share: the dataset, a tiny tokenizer and transformer, a text encoder.
+struct EditRig {
   Fixture fx;
-  auto tok = tiny_tokenizer();
-  auto model = tiny_transformer();
-  auto text = std::make_shared<HashText>();
+  std::shared_ptr<Tokenizer> tok = tiny_tokenizer();
+  BipoTransformer model = tiny_transformer();
+  std::shared_ptr<HashText> text = std::make_shared<HashText>();
+};
+
+TEST_CASE("edit sources keep the GT length and are deterministic", "[eval_sources]") {
+  EditRig rig;
+  auto& [fx, tok, model, text] = rig;
   SampleOptions so;
   so.seed = 8;
   const auto& b = fx.batches.at(0);
@@ -303,10 +309,8 @@ TEST_CASE("edit sources keep the GT length and are deterministic", "[eval_source
 }
 
 TEST_CASE("kept encodings: segments and edge read only the kept frames, whole the whole clip", "[eval_sources]") {
-  Fixture fx;
-  auto tok = tiny_tokenizer();
-  auto model = tiny_transformer();
-  auto text = std::make_shared<HashText>();
+  EditRig rig;
+  auto& [fx, tok, model, text] = rig;
   SampleOptions so;
   const auto& b = fx.batches.at(0);
   const int64_t reach = (tok->config().receptive_field() + 3) / 4 * 4;
