@@ -64,7 +64,8 @@ if [ -n "${TRAIN_CLIPS:-}" ]; then
     for e in "$data"/*; do
       [ "$(basename "$e")" = train.txt ] || ln -sfn "$(cd "$(dirname "$e")" && pwd)/$(basename "$e")" "$train_data/"
     done
-    grep . "$data/train.txt" | head -n "$TRAIN_CLIPS" > "$train_data/train.txt.tmp"
+    # awk reads the whole list: head would close the pipe early, and pipefail would end the script.
+    awk -v n="$TRAIN_CLIPS" 'NF && k < n { print; k++ }' "$data/train.txt" > "$train_data/train.txt.tmp"
     mv "$train_data/train.txt.tmp" "$train_data/train.txt"
   fi
 fi

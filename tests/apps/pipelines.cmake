@@ -46,12 +46,19 @@ bipo_app_test(pipelines/ablation_tiny COMMAND ${CASE} ok [=[
 
 # ablation.sh's smaller-training-set regime and training seeds, training only (RUN names): the
 # subset folder has the first TRAIN_CLIPS clips of train.txt and links to the rest, and each seed
-# trains its own run on it.
+# trains its own run on it. The list is made longer than a pipe's buffer (a real dataset's is):
+# the first version took its head through a pipe, which pipefail turned into a silent exit.
 bipo_app_test(pipelines/ablation_subset_seeds COMMAND ${CASE} ok [=[
   need motion-synth motion-train-bipo motion-eval motion-plot
   mkdir -p $TMP/m $TMP/w
   cp $BIPO_SOURCE_DIR/models/tokenizer.tok $BIPO_SOURCE_DIR/models/builtin_text.safetensors $TMP/m/
   motion-synth --small -q -o $TMP/w/synthetic
+  for i in $(seq 2000)
+  do
+    cat $TMP/w/synthetic/train.txt
+  done > $TMP/long.txt
+  mv $TMP/long.txt $TMP/w/synthetic/train.txt
+  test "$(wc -c < $TMP/w/synthetic/train.txt)" -gt 200000
   bin=$(dirname "$(command -v motion-eval)")
   BIPO_BUILD=$(dirname "$bin") BIPO_ITERS=1 BIPO_BATCH=4 BIPO_DIM=8 BIPO_LAYERS=1 BIPO_HEADS=1 SEEDS="1 2" \
     TRAIN_CLIPS=10 $BIPO_SOURCE_DIR/pipelines/ablation.sh $TMP/w $TMP/m ba_po po
