@@ -20,13 +20,16 @@
 #
 # Environment:
 #   the recipe     BIPO_ITERS 1200, BIPO_BATCH 32, BIPO_DIM 64, BIPO_LAYERS 2, BIPO_HEADS 4,
-#                  BIPO_LR 1e-3, BIPO_MILESTONES 900, BIPO_GAMMA 0.2, BIPO_EVAL_EVERY 500: the
+#                  BIPO_LR 1e-3, BIPO_MILESTONES 900, BIPO_GAMMA 0.2, BIPO_EVAL_EVERY 100: the
 #                  ablation's own defaults, smaller than the shipped transformer's (train_default.sh)
-#   SEEDS          "1": training seeds, each row trained once per seed ("1 2" for two)
-#   TRAIN_CLIPS    train on the first N clips of the train split only (the regime where PO, a
-#                  regulariser, should show): a dataset folder WORK_DIR/synthetic_firstN of links
-#                  with a shorter train.txt; validation and test stay whole
-#   ABLATION_DIR   where it all goes (default WORK_DIR/ablation; with TRAIN_CLIPS, WORK_DIR/ablation_firstN)
+#   SEEDS          "1 2": training seeds, each row trained once per seed
+#   TRAIN_CLIPS    300: train on the first N clips of the train split only (the regime where PO, a
+#                  regulariser, should show, and where each run's validation loss flattens within
+#                  the budget): a dataset folder WORK_DIR/synthetic_firstN of links with a shorter
+#                  train.txt; validation and test stay whole. TRAIN_CLIPS= (empty) trains on the
+#                  whole train split.
+#   The defaults are the recipe of the table in docs/default-model.md.
+#   ABLATION_DIR   where it all goes (default WORK_DIR/ablation_firstN; with TRAIN_CLIPS=, WORK_DIR/ablation)
 #   RANKS 1, BIPO_BUILD, JOBS 2 (runs trained or evaluated at once, one core each)
 #   REPEATS 20 (motion-eval repeats, the protocol's), MM on|off (MultiModality, default off: it
 #   multiplies an evaluation's time by about 8), EVAL_ARGS (more motion-eval flags, e.g.
@@ -53,7 +56,8 @@ for tool in motion-train-bipo motion-eval motion-plot; do
 done
 adir=${ABLATION_DIR:-$work/ablation}
 train_data=$data
-if [ -n "${TRAIN_CLIPS:-}" ]; then
+TRAIN_CLIPS=${TRAIN_CLIPS-300}
+if [ -n "$TRAIN_CLIPS" ]; then
   n_train=$(grep -c . "$data/train.txt")
   [ "$TRAIN_CLIPS" -ge 1 ] && [ "$TRAIN_CLIPS" -le "$n_train" ] ||
     { echo "ablation.sh: error: TRAIN_CLIPS=$TRAIN_CLIPS: expected 1..$n_train (the train split's clips)" >&2; exit 1; }
@@ -71,10 +75,10 @@ if [ -n "${TRAIN_CLIPS:-}" ]; then
 fi
 mkdir -p "$adir"
 # The ablation's recipe (its table in docs/default-model.md); bipo_recipe.sh fills in the rest.
-: "${BIPO_DIM:=64}" "${BIPO_ITERS:=1200}" "${BIPO_MILESTONES:=900}"
+: "${BIPO_DIM:=64}" "${BIPO_ITERS:=1200}" "${BIPO_MILESTONES:=900}" "${BIPO_EVAL_EVERY:=100}"
 # shellcheck source=pipelines/bipo_recipe.sh
 source "$here/pipelines/bipo_recipe.sh"
-read -r -a seeds <<< "${SEEDS:-1}"
+read -r -a seeds <<< "${SEEDS:-1 2}"
 names=(baseline ba po ba_po)
 flags=("--no-bidirectional --no-occlusion" "--no-occlusion" "--no-bidirectional" "")
 declare -A flag_of

@@ -18,16 +18,16 @@ bipo_app_test(pipelines/prepare_dataset_no_preview COMMAND ${CASE} ok [=[
   test -s $TMP/prep/Mean.npy
 ]=])
 
-# pipelines/ablation.sh end to end at a toy size: four 2-iteration runs on the small synthetic
-# dataset with the shipped tokenizer, text encoder and evaluator, eight evaluations, one table,
-# one plot of the validation curves.
+# pipelines/ablation.sh end to end at a toy size: four 2-iteration runs on the whole train split
+# of the small synthetic dataset (TRAIN_CLIPS=, one seed) with the shipped tokenizer, text encoder
+# and evaluator, eight evaluations, one table, one plot of the validation curves.
 bipo_app_test(pipelines/ablation_tiny COMMAND ${CASE} ok [=[
   need motion-synth motion-train-bipo motion-eval motion-plot
   mkdir -p $TMP/m $TMP/w
   cp $BIPO_SOURCE_DIR/models/tokenizer.tok $BIPO_SOURCE_DIR/models/builtin_text.safetensors $BIPO_SOURCE_DIR/models/evaluator.safetensors $TMP/m/
   motion-synth --small -q -o $TMP/w/synthetic
   bin=$(dirname "$(command -v motion-eval)")
-  BIPO_BUILD=$(dirname "$bin") BIPO_ITERS=2 BIPO_BATCH=4 BIPO_DIM=8 BIPO_LAYERS=1 BIPO_HEADS=1 REPEATS=1 \
+  BIPO_BUILD=$(dirname "$bin") BIPO_ITERS=2 BIPO_BATCH=4 BIPO_DIM=8 BIPO_LAYERS=1 BIPO_HEADS=1 REPEATS=1 SEEDS=1 TRAIN_CLIPS= \
     EVAL_ARGS="--batch-size 4 --diversity-times 4" $BIPO_SOURCE_DIR/pipelines/ablation.sh $TMP/w $TMP/m
   for r in baseline ba po ba_po
   do
@@ -42,6 +42,11 @@ bipo_app_test(pipelines/ablation_tiny COMMAND ${CASE} ok [=[
   do
     grep -qF "| $r | 0." $TMP/w/ablation/ablation.md
   done
+  # the default is the documented recipe's 300 clips, more than this list has
+  if BIPO_BUILD=$(dirname "$bin") $BIPO_SOURCE_DIR/pipelines/ablation.sh $TMP/w $TMP/m 2>$TMP/err
+  then exit 1
+  fi
+  grep -F "TRAIN_CLIPS=300: expected 1..$(grep -c . $TMP/w/synthetic/train.txt)" $TMP/err
 ]=])
 
 # ablation.sh's smaller-training-set regime and training seeds, training only (RUN names): the
