@@ -22,13 +22,13 @@
 #   the recipe     BIPO_ITERS 1200, BIPO_BATCH 32, BIPO_DIM 64, BIPO_LAYERS 2, BIPO_HEADS 4,
 #                  BIPO_LR 1e-3, BIPO_MILESTONES 900, BIPO_GAMMA 0.2, BIPO_EVAL_EVERY 100: the
 #                  ablation's own defaults, smaller than the shipped transformer's (train_default.sh)
+#   The defaults of the recipe, SEEDS and TRAIN_CLIPS are those of the table in docs/default-model.md.
 #   SEEDS          "1 2": training seeds, each row trained once per seed
 #   TRAIN_CLIPS    300: train on the first N clips of the train split only (the regime where PO, a
 #                  regulariser, should show, and where each run's validation loss flattens within
 #                  the budget): a dataset folder WORK_DIR/synthetic_firstN of links with a shorter
 #                  train.txt; validation and test stay whole. TRAIN_CLIPS= (empty) trains on the
 #                  whole train split.
-#   The defaults are the recipe of the table in docs/default-model.md.
 #   ABLATION_DIR   where it all goes (default WORK_DIR/ablation_firstN; with TRAIN_CLIPS=, WORK_DIR/ablation)
 #   RANKS 1, BIPO_BUILD, JOBS 2 (runs trained or evaluated at once, one core each)
 #   REPEATS 20 (motion-eval repeats, the protocol's), MM on|off (MultiModality, default off: it
@@ -68,8 +68,9 @@ if [ -n "$TRAIN_CLIPS" ]; then
     for e in "$data"/*; do
       [ "$(basename "$e")" = train.txt ] || ln -sfn "$(cd "$(dirname "$e")" && pwd)/$(basename "$e")" "$train_data/"
     done
-    # awk reads the whole list: head would close the pipe early, and pipefail would end the script.
-    awk -v n="$TRAIN_CLIPS" 'NF && k < n { print; k++ }' "$data/train.txt" > "$train_data/train.txt.tmp"
+    # The non-empty lines, as counted above. awk reads the whole list: head would close the pipe
+    # early, and pipefail would end the script.
+    awk -v n="$TRAIN_CLIPS" 'length && k < n { print; k++ }' "$data/train.txt" > "$train_data/train.txt.tmp"
     mv "$train_data/train.txt.tmp" "$train_data/train.txt"
   fi
 fi
