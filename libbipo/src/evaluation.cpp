@@ -182,19 +182,33 @@ void write_checkpoint(const EvalOptions& opt, const nlohmann::json& options, con
 }
 
 // The checkpoint's text ("" when there is none), as rank 0 reads it: every rank continues from
-// the same state even where the others cannot see the file.
+// the same state even where the others cannot see the file. A file rank 0 cannot read stops
+// every rank with rank 0's message at once (not after the group's timeout).
 std::string read_checkpoint_text(const EvalOptions& opt, DistGroup* dist) {
-  std::string text;
+  std::string text, error;
   if (!dist || dist->rank() == 0) {
-    std::error_code ec;
-    if (fs::exists(opt.checkpoint, ec)) {
-      std::ifstream in(opt.checkpoint, std::ios::binary);
-      if (!in) throw Error(fmt::format("'{}': cannot read the evaluation checkpoint", opt.checkpoint));
-      text.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-      if (text.empty()) throw Error(fmt::format("'{}': the evaluation checkpoint is empty", opt.checkpoint));
+    try {
+      std::error_code ec;
+      if (fs::exists(opt.checkpoint, ec)) {
+        std::ifstream in(opt.checkpoint, std::ios::binary);
+        if (!in) throw Error(fmt::format("'{}': cannot read the evaluation checkpoint", opt.checkpoint));
+        text.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+        if (text.empty()) throw Error(fmt::format("'{}': the evaluation checkpoint is empty", opt.checkpoint));
+      }
+    } catch (const std::exception& e) {
+      error = e.what();
     }
   }
-  if (dist && dist->world_size() > 1) text = dist->all_gather_strings(text, "eval_checkpoint")[0];
+  if (dist && dist->world_size() > 1) {
+    // One byte says which: 'T' the text follows, 'E' rank 0's error.
+    const auto got = dist->all_gather_strings((error.empty() ? "T" : "E") + (error.empty() ? text : error),
+                                              "eval_checkpoint")[0];
+    if (got.empty() || (got[0] != 'T' && got[0] != 'E'))
+      throw Error("the evaluation checkpoint exchange: a malformed message from rank 0");
+    if (got[0] == 'E') throw Error(got.substr(1));
+    return got.substr(1);
+  }
+  if (!error.empty()) throw Error(error);
   return text;
 }
 

@@ -12,6 +12,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -333,6 +334,27 @@ TEST_CASE("motion-eval on 2 and 3 ranks prints the 1-rank table byte for byte", 
     const std::string o = dir / fmt::format("n{}.json", n);
     REQUIRE(sh(fmt::format("{} {} --port {} -- sh -c \"{} -o {}\"", launch, n, port_for(30 + n), common, o), &out) == 0);
     CHECK(read(o) == one);
+  }  // A checkpoint rank 0 cannot use stops every rank at once with rank 0's message, not after the
+  // group's timeout: two ranks started by hand (no launcher to stop the other), each with its log.
+  {
+    std::ofstream(dir / "empty.ckpt").close();
+    const std::string ck = common + " --checkpoint " + dir / "empty.ckpt";
+    const int port = port_for(40);
+    std::string cmd;
+    for (int r = 0; r < 2; ++r)
+      cmd += fmt::format("RANK={} WORLD_SIZE=2 LOCAL_RANK={} MASTER_ADDR=127.0.0.1 MASTER_PORT={} OMP_NUM_THREADS=1 "
+                         "sh -c \"{} -o {}\" 2> {} & ",
+                         r, r, port, ck, dir / fmt::format("e{}.json", r), dir / fmt::format("e{}.err", r));
+    const auto t0 = std::chrono::steady_clock::now();
+    sh(cmd + "wait", &out, 90);
+    const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    for (int r = 0; r < 2; ++r) {
+      const std::string err = read(dir / fmt::format("e{}.err", r));
+      INFO("rank " << r << ": " << err);
+      CHECK_THAT(err, Catch::Contains("empty.ckpt': the evaluation checkpoint is empty"));
+      CHECK(!fs::exists(dir / fmt::format("e{}.json", r)));
+    }
+    CHECK(secs < 50);  // --dist-timeout 60
   }
 }
 
