@@ -26,6 +26,9 @@ int main(int argc, char** argv) {
     cli->add_option("--validate", validate, "train nothing: print the validation of this tokenizer file on --val-split/"
                     "--val-clips as one JSON line (feature L1, MPJPE, MoMask's root-aligned MPJPE)")->excludes(out);
     cli->add_flag("--resume", r.resume, "continue exactly from <run>/last.tok + last.state");
+    cli->add_option("--parts", o.parts, "train only these parts (e.g. Root), keeping the others of --init as they "
+                    "are: the retrained tokenizer gives their old codes")->delimiter(',');
+    cli->add_option("--init", r.init, "with --parts: the tokenizer whose other parts (weights, codebooks, widths) are kept");
     cli->add_option("--vq-config", vq_json, "VQ architecture JSON (overrides the width flags)");
     cli->add_option("--root-width", root_width, "Root conv width = code dim");
     cli->add_option("--width", width, "conv width = code dim of the other parts");
@@ -43,6 +46,8 @@ int main(int argc, char** argv) {
     cli->add_option("--weight-decay", o.weight_decay, "AdamW weight decay");
     cli->add_option("--beta1", o.beta1, "AdamW beta1"), cli->add_option("--beta2", o.beta2, "AdamW beta2");
     cli->add_option("--commit", o.commit, "commitment loss weight"), cli->add_option("--vel", o.vel, "velocity loss weight");
+    cli->add_option("--traj", o.traj, "root trajectory loss weight (0, the official recipe): L1 in metres between the "
+                    "root paths integrated from the reconstructed and the input root velocities over each window");
     cli->add_option("--recon", o.recon, "reconstruction loss: l1_smooth, l1, l2");
     app::add_seed(*cli, common)->description("Seed of the weights, the sampling and the codebook noise");
     cli->add_option("--eval-every", r.eval_every, "validate and save every N iterations");
@@ -74,10 +79,10 @@ int main(int argc, char** argv) {
       const auto& s = *p.step;
       std::string ppl;
       for (size_t k = 0; k < p.part_names.size(); ++k)
-        ppl += fmt::format(" {}:{:.0f}/{}", p.part_names[k], s.perplexity[k], s.codes_used[k]);
-      status.draw(fmt::format("{}  loss {:.4f} rec {:.4f} com {:.4f} vel {:.4f} ppl/used{}",
+        if (s.codes_used[k] >= 0) ppl += fmt::format(" {}:{:.0f}/{}", p.part_names[k], s.perplexity[k], s.codes_used[k]);
+      status.draw(fmt::format("{}  loss {:.4f} rec {:.4f} com {:.4f} vel {:.4f}{} ppl/used{}",
                               app::Progress::format_line("training", s.iteration, p.total, p.elapsed_s, "it", 20),
-                              s.loss, s.recon, s.commit, s.vel, ppl),
+                              s.loss, s.recon, s.commit, s.vel, s.traj > 0 ? fmt::format(" traj {:.4f} m", s.traj) : "", ppl),
                   s.iteration % r.log_every == 0);
     };
     r.dist = app::join_dist(d);

@@ -284,10 +284,16 @@ std::vector<torch::Tensor> PartVQVAEImpl::decode(const std::vector<torch::Tensor
 }
 
 PartVQVAEImpl::TrainOutput PartVQVAEImpl::forward(const std::vector<torch::Tensor>& parts,
-                                                  torch::Generator* rng) {
+                                                  torch::Generator* rng, const std::vector<bool>& only) {
   check_parts(parts, "forward");
+  if (!only.empty() && static_cast<int>(only.size()) != cfg_.n_parts())
+    throw Error(fmt::format("forward: a selection of {} parts for a model of {}", only.size(), cfg_.n_parts()));
   TrainOutput out;
   for (int p = 0; p < cfg_.n_parts(); ++p) {
+    if (!only.empty() && !only[p]) {
+      for (auto* v : {&out.recon, &out.commit, &out.perplexity, &out.indices}) v->emplace_back();
+      continue;
+    }
     const auto z = vqvae->enc[p]->forward(parts[p].permute({0, 2, 1}).to(torch::kFloat32));
     auto q = vqvae->quant[p]->forward(z, rng);
     out.recon.push_back(vqvae->dec[p]->forward(q.quantized).permute({0, 2, 1}));

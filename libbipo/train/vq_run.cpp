@@ -7,6 +7,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 
 #include "bipo/convert.h"
 #include "bipo/device.h"
@@ -27,6 +28,69 @@ bool csv_has_column(const std::string& path, const std::string& column) {
   std::string header;
   std::getline(f, header);
   return ("," + header + ",").find("," + column + ",") != std::string::npos;
+}
+
+// `cfg` with the parts not in `trained` taken from `kept` (the --init tokenizer's config).
+bipo::VQConfig config_with_kept_parts(bipo::VQConfig cfg, const bipo::VQConfig& kept,
+                                      const std::vector<std::string>& trained, const std::string& file) {
+  auto differ = [&](const char* field, const std::string& a, const std::string& b) {
+    throw bipo::Error(fmt::format("--init '{}': {} is {} there and {} in this run: a part cannot be retrained alone "
+                                  "unless the rest of the architecture matches",
+                                  file, field, a, b));
+  };
+  if (kept.n_parts() != cfg.n_parts()) differ("the number of parts", std::to_string(kept.n_parts()), std::to_string(cfg.n_parts()));
+  if (kept.down_t != cfg.down_t) differ("down_t", std::to_string(kept.down_t), std::to_string(cfg.down_t));
+  if (kept.stride_t != cfg.stride_t) differ("stride_t", std::to_string(kept.stride_t), std::to_string(cfg.stride_t));
+  if (kept.depth != cfg.depth) differ("depth", std::to_string(kept.depth), std::to_string(cfg.depth));
+  if (kept.dilation_growth_rate != cfg.dilation_growth_rate)
+    differ("dilation_growth_rate", std::to_string(kept.dilation_growth_rate), std::to_string(cfg.dilation_growth_rate));
+  if (kept.mu != cfg.mu) differ("mu", fmt::format("{}", kept.mu), fmt::format("{}", cfg.mu));
+  for (int p = 0; p < cfg.n_parts(); ++p) {
+    if (kept.parts[p].name != cfg.parts[p].name || kept.parts[p].input_dim != cfg.parts[p].input_dim)
+      differ(fmt::format("part {}", p).c_str(), fmt::format("'{}' ({} dims)", kept.parts[p].name, kept.parts[p].input_dim),
+             fmt::format("'{}' ({} dims)", cfg.parts[p].name, cfg.parts[p].input_dim));
+    if (std::find(trained.begin(), trained.end(), cfg.parts[p].name) == trained.end()) cfg.parts[p] = kept.parts[p];
+  }
+  cfg.validate();
+  return cfg;
+}
+
+void check_same_normalization(const motion::Normalizer& a, const motion::Normalizer& b, const std::string& file,
+                              const std::string& mean_path, const std::string& std_path) {
+  for (const auto* which : {&a.mean, &a.std}) {
+    const bool is_mean = which == &a.mean;
+    const auto& x = *which;
+    const auto& y = is_mean ? b.mean : b.std;
+    if (x.numel() != y.numel())
+      throw bipo::Error(fmt::format("--init '{}': {} dims of normalization, '{}' has {}", file, x.numel(),
+                                    is_mean ? mean_path : std_path, y.numel()));
+    for (int64_t i = 0; i < x.numel(); ++i)
+      if (x.data[i] != y.data[i])
+        throw bipo::Error(fmt::format("--init '{}': its {} differs from the dataset's '{}' at dim {} ({} vs {}): its "
+                                      "kept parts would see other inputs",
+                                      file, is_mean ? "mean" : "std", is_mean ? mean_path : std_path, i, x.data[i],
+                                      y.data[i]));
+  }
+}
+
+// Every tensor of the parts not in `trained` (encoder, decoder, codebook), from `from` into `to`.
+void copy_kept_parts(bipo::Tokenizer& from, bipo::Tokenizer& to, const std::vector<std::string>& trained) {
+  torch::NoGradGuard ng;
+  auto src = from.net()->named_parameters(true);
+  for (const auto& b : from.net()->named_buffers(true)) src.insert(b.key(), b.value());
+  auto copy = [&](const std::string& name, torch::Tensor& dst) {
+    for (const auto& p : to.config().parts) {
+      if (std::find(trained.begin(), trained.end(), p.name) != trained.end()) continue;
+      for (const char* kind : {"enc_", "dec_", "quantizer_"})
+        if (name.rfind(fmt::format("vqvae.{}{}.", kind, p.name), 0) == 0) {
+          dst.copy_(src[name]);
+          return;
+        }
+    }
+  };
+  for (auto& kv : to.net()->named_parameters(true)) copy(kv.key(), kv.value());
+  for (auto& kv : to.net()->named_buffers(true)) copy(kv.key(), kv.value());
+  to.update_hash();
 }
 
 }  // namespace
@@ -56,9 +120,27 @@ VQRunResult run_vq_training(VQRunOptions o) {
     });
     if (restored) say(fmt::format("the run stopped between its two checkpoint files: resuming from '{}'", prev));
   }
+  std::optional<bipo::Tokenizer> init;
+  if (!o.resume) {
+    if (!opt.parts.empty() && o.init.empty())
+      throw bipo::Error(fmt::format("training only the parts {} needs the tokenizer that holds the others (--init)",
+                                    fmt::join(opt.parts, ", ")));
+    if (opt.parts.empty() && !o.init.empty())
+      throw bipo::Error(fmt::format("--init '{}': name the parts to retrain (--parts); the others are kept", o.init));
+    if (!o.init.empty()) {
+      init.emplace(bipo::Tokenizer::load(o.init, dev));
+      o.config = config_with_kept_parts(o.config, init->config(), opt.parts, o.init);
+      check_same_normalization(init->normalizer(), norm, o.init, ds.mean_path(), ds.std_path());
+      opt.init = o.init, opt.init_hash = init->hash();
+    }
+  }
   torch::manual_seed(opt.seed);
   bipo::Tokenizer tok = o.resume ? bipo::Tokenizer::load(last, dev) : bipo::Tokenizer(o.config, norm, dev);
   if (o.resume) opt = VQTrainOptions::from_json(tok.train_info().at("options"));
+  if (o.resume && !o.init.empty() && bipo::Tokenizer::load(o.init, dev).hash() != opt.init_hash)
+    throw bipo::Error(fmt::format("--resume: '{}' is not the tokenizer this run kept its parts from ({}, hash {})",
+                                  o.init, opt.init.empty() ? "none" : opt.init, opt.init_hash));
+  if (init) copy_kept_parts(*init, tok, opt.parts);
   VQTrainer tr(tok, opt);
   if (o.resume) tr.load_state(state);
   if (dist) {

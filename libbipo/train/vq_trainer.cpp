@@ -2,7 +2,9 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
+#include <set>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -36,15 +38,26 @@ void VQTrainOptions::validate() const {
   if (!(beta2 >= 0 && beta2 < 1)) bad("beta2", fmt::format("{}", beta2), "must be in [0, 1)");
   if (commit < 0) bad("commit", fmt::format("{}", commit), "must be >= 0");
   if (vel < 0) bad("vel", fmt::format("{}", vel), "must be >= 0");
+  if (!(traj >= 0) || !std::isfinite(traj)) bad("traj", fmt::format("{}", traj), "must be >= 0");
   if (recon != "l1_smooth" && recon != "l1" && recon != "l2")
     bad("recon", recon, "must be l1_smooth, l1 or l2");
+  for (size_t i = 0; i < parts.size(); ++i)
+    for (size_t k = 0; k < i; ++k)
+      if (parts[i] == parts[k]) bad("parts", fmt::format("{}", fmt::join(parts, ",")), "names a part twice");
 }
 
 nlohmann::json VQTrainOptions::to_json() const {
-  return {{"batch_size", batch_size}, {"window", window}, {"warmup", warmup},
-          {"iterations", iterations}, {"lr", lr}, {"milestones", milestones},
-          {"gamma", gamma}, {"weight_decay", weight_decay}, {"beta1", beta1},
-          {"beta2", beta2}, {"commit", commit}, {"vel", vel}, {"recon", recon}, {"seed", seed}};
+  nlohmann::json j = {{"batch_size", batch_size}, {"window", window}, {"warmup", warmup},
+                      {"iterations", iterations}, {"lr", lr}, {"milestones", milestones},
+                      {"gamma", gamma}, {"weight_decay", weight_decay}, {"beta1", beta1},
+                      {"beta2", beta2}, {"commit", commit}, {"vel", vel}, {"recon", recon}, {"seed", seed}};
+  if (traj != 0) j["traj"] = traj;  // absent: 0, as in files made before it existed
+  if (!parts.empty()) {
+    j["parts"] = parts;
+    j["init"] = init;
+    j["init_hash"] = init_hash;
+  }
+  return j;
 }
 
 VQTrainOptions VQTrainOptions::from_json(const nlohmann::json& j) {
@@ -64,6 +77,11 @@ VQTrainOptions VQTrainOptions::from_json(const nlohmann::json& j) {
     o.vel = j.at("vel");
     o.recon = j.at("recon");
     o.seed = j.at("seed");
+    o.traj = j.value("traj", 0.0);
+    if (j.contains("parts")) {  // a run that trained some parts (absent in older files: all)
+      o.parts = j.at("parts").get<std::vector<std::string>>();
+      o.init = j.at("init"), o.init_hash = j.at("init_hash");
+    }
   } catch (const std::exception& e) {
     throw Error(fmt::format("VQ training options: {}", e.what()));
   }
@@ -75,6 +93,55 @@ VQTrainer::VQTrainer(bipo::Tokenizer& tok, VQTrainOptions opt)
     : tok_(tok), opt_(std::move(opt)), gen_(at::detail::createCPUGenerator(opt_.seed)) {
   opt_.validate();
   const auto& cfg = tok_.config();
+  for (const auto& name : opt_.parts) {
+    bool found = false;
+    for (const auto& p : cfg.parts) found = found || p.name == name;
+    if (!found) {
+      std::vector<std::string> names;
+      for (const auto& p : cfg.parts) names.push_back(p.name);
+      throw Error(fmt::format("VQ training options: parts: the tokenizer has no part '{}' (its parts: {})", name,
+                              fmt::join(names, ", ")));
+    }
+  }
+  for (const auto& p : cfg.parts)
+    trained_.push_back(opt_.parts.empty() || std::find(opt_.parts.begin(), opt_.parts.end(), p.name) != opt_.parts.end());
+  // The trained parts' parameters, in the order of net->parameters() (the order of the
+  // optimizer state of a run that trains every part).
+  {
+    std::set<const void*> mine;
+    auto& vq = tok_.net()->vqvae;
+    for (size_t p = 0; p < trained_.size(); ++p)
+      if (trained_[p])
+        for (const torch::nn::Module* m : {static_cast<torch::nn::Module*>(vq->enc[p].get()),
+                                           static_cast<torch::nn::Module*>(vq->dec[p].get()),
+                                           static_cast<torch::nn::Module*>(vq->quant[p].get())})
+          for (const auto& t : m->parameters()) mine.insert(t.unsafeGetTensorImpl());
+    for (auto& t : tok_.net()->parameters())
+      if (mine.count(t.unsafeGetTensorImpl())) params_.push_back(t);
+  }
+  if (opt_.traj > 0) {
+    // Which part holds feature dims 0-2 (the Root), and where: split a row of feature indices.
+    const int64_t D = tok_.normalizer().dim();
+    const auto where = tok_.split(torch::arange(D, torch::kFloat32).view({1, 1, D}).to(tok_.device()));
+    for (size_t p = 0; p < where.size() && traj_part_ < 0; ++p) {
+      const auto row = where[p].view({-1}).to(torch::kCPU);
+      std::vector<int64_t> slots;
+      for (int f = 0; f < 3; ++f)
+        for (int64_t k = 0; k < row.size(0); ++k)
+          if (row[k].item<float>() == static_cast<float>(f)) {
+            slots.push_back(k);
+            break;
+          }
+      if (slots.size() == 3) {
+        traj_part_ = static_cast<int>(p);
+        traj_slots_ = torch::tensor(slots, torch::kInt64).to(tok_.device());
+      }
+    }
+    if (traj_part_ < 0) throw Error("VQ training options: traj: no part holds the root dims 0-2");
+    const auto& n = tok_.normalizer();
+    traj_mean_ = torch::tensor(std::vector<float>(n.mean.data.begin(), n.mean.data.begin() + 3)).to(tok_.device());
+    traj_std_ = torch::tensor(std::vector<float>(n.std.data.begin(), n.std.data.begin() + 3)).to(tok_.device());
+  }
   // Velocity dims (get_each_part_vel): Root 4..6; other parts the last 3 of every 12-value joint
   // block, foot contacts excluded.
   for (const auto& p : cfg.parts) {
@@ -88,7 +155,7 @@ VQTrainer::VQTrainer(bipo::Tokenizer& tok, VQTrainOptions opt)
     vel_index_.push_back(torch::tensor(idx, torch::kInt64).to(tok_.device()));
   }
   optim_ = std::make_unique<torch::optim::AdamW>(
-      tok_.net()->parameters(), torch::optim::AdamWOptions(opt_.lr)
+      params_, torch::optim::AdamWOptions(opt_.lr)
                                     .betas({opt_.beta1, opt_.beta2})
                                     .weight_decay(opt_.weight_decay));
 }
@@ -167,46 +234,69 @@ StepStats VQTrainer::step(const torch::Tensor& global_batch) {
   for (auto& g : optim_->param_groups())
     static_cast<torch::optim::AdamWOptions&>(g.options()).lr(s.lr);
   const auto parts = tok_.split(batch.to(tok_.device(), torch::kFloat32));
-  auto out = net->forward(parts, &gen_);
+  auto out = net->forward(parts, &gen_, trained_);
   torch::Tensor l_rec = torch::zeros({}, batch.options().device(tok_.device()));
   torch::Tensor l_com = l_rec.clone(), l_vel = l_rec.clone();
   for (size_t p = 0; p < parts.size(); ++p) {
+    if (!trained_[p]) continue;
     l_rec = l_rec + recon_loss(out.recon[p], parts[p]);
     l_com = l_com + out.commit[p];
     if (vel_index_[p].numel())
       l_vel = l_vel + recon_loss(out.recon[p].index_select(2, vel_index_[p]),
                                  parts[p].index_select(2, vel_index_[p]));
   }
-  const auto loss = l_rec + opt_.commit * l_com + opt_.vel * l_vel;
+  torch::Tensor l_traj = torch::zeros_like(l_rec);
+  if (traj_part_ >= 0 && trained_[traj_part_]) {
+    const auto path = [&](const torch::Tensor& x) {
+      return root_trajectory(x.index_select(2, traj_slots_) * traj_std_ + traj_mean_);
+    };
+    l_traj = (path(out.recon[traj_part_]) - path(parts[traj_part_])).abs().mean();
+  }
+  const auto loss = l_rec + opt_.commit * l_com + opt_.vel * l_vel + opt_.traj * l_traj;
   optim_->zero_grad();
   loss.backward();
   s.loss = loss.item<double>();
   s.recon = l_rec.item<double>();
   s.commit = l_com.item<double>();
   s.vel = l_vel.item<double>();
+  s.traj = l_traj.item<double>();
   if (dist_) {
     // Equal slices: the mean of the ranks' gradients is the gradient of the global mean.
     torch::NoGradGuard ng;
     const double w = 1.0 / dist_->world_size();
     std::vector<torch::Tensor> grads;
-    for (auto& p : net->parameters()) {
+    for (auto& p : params_) {
       if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);
       p.mutable_grad().mul_(w);
       grads.push_back(p.mutable_grad());
     }
-    auto stats = torch::tensor({s.loss * w, s.recon * w, s.commit * w, s.vel * w}, torch::kDouble);
+    auto stats = torch::tensor({s.loss * w, s.recon * w, s.commit * w, s.vel * w, s.traj * w}, torch::kDouble);
     grads.push_back(stats);
     dist_->all_reduce_sum(grads, fmt::format("the gradient all-reduce of step {}", s.iteration));
     s.loss = stats[0].item<double>(), s.recon = stats[1].item<double>();
-    s.commit = stats[2].item<double>(), s.vel = stats[3].item<double>();
+    s.commit = stats[2].item<double>(), s.vel = stats[3].item<double>(), s.traj = stats[4].item<double>();
   }
   optim_->step();
   for (size_t p = 0; p < parts.size(); ++p) {
-    s.perplexity.push_back(out.perplexity[p].item<double>());
-    s.codes_used.push_back(static_cast<int>(std::get<0>(at::_unique(out.indices[p])).numel()));
+    s.perplexity.push_back(trained_[p] ? out.perplexity[p].item<double>() : NAN);
+    s.codes_used.push_back(trained_[p] ? static_cast<int>(std::get<0>(at::_unique(out.indices[p])).numel()) : -1);
   }
   net->eval();
   return s;
+}
+
+torch::Tensor root_trajectory(const torch::Tensor& f) {
+  if (f.dim() != 3 || f.size(2) < 3 || f.size(1) < 1)
+    throw Error(fmt::format("root_trajectory: expected features [B, T, >= 3], got [{}]", fmt::join(f.sizes(), ", ")));
+  const int64_t T = f.size(1);
+  // recover_root: a_t = sum of the rotation velocities of frames < t (a half angle); frame t's
+  // position adds frame t-1's linear velocity rotated by the inverse of (cos a_t, 0, sin a_t, 0).
+  const auto prev = f.slice(1, 0, T - 1);
+  const auto a = torch::cumsum(prev.select(2, 0), 1);
+  const auto c = torch::cos(2 * a), s = torch::sin(2 * a);
+  const auto vx = prev.select(2, 1), vz = prev.select(2, 2);
+  const auto steps = torch::stack({vx * c - vz * s, vx * s + vz * c}, 2);
+  return torch::cat({torch::zeros({f.size(0), 1, 2}, f.options()), torch::cumsum(steps, 1)}, 1);
 }
 
 ValStats validate_tokenizer(bipo::Tokenizer& tok, const std::vector<motion::FloatArray>& clips) {

@@ -93,16 +93,19 @@ bipo_app_test(pipelines/train_default_tiny COMMAND ${CASE} ok [=[
   motion-synth --small -q -o $TMP/w/synthetic
   bin=$(dirname "$(command -v motion-synth)")
   BIPO_BUILD=$(dirname "$bin") TEXT_EPOCHS=1 VQ_ITERS=2 VQ_WARMUP=1 VQ_BATCH=8 EVAL_ITERS=2 \
-    VQ_ROOT_WIDTH=16 VQ_WIDTH=8 \
+    VQ_ROOT_WIDTH=16 VQ_WIDTH=8 VQROOT_WIDTH=12 VQROOT_BATCH=8 VQROOT_ITERS=2 VQROOT_WARMUP=1 VQROOT_MILESTONES=1 \
     BIPO_ITERS=2 BIPO_BATCH=4 BIPO_DIM=8 BIPO_LAYERS=1 BIPO_HEADS=1 THREADS=1 BIPO_RANKS=1 \
     $BIPO_SOURCE_DIR/pipelines/train_default.sh $TMP/w $TMP/m
   for f in builtin_text.safetensors tokenizer.tok evaluator.safetensors bipo.safetensors
   do
     test -s $TMP/m/$f
   done
-  # The widths reach the tokenizer (its config, in the file's header).
-  head -c 8192 $TMP/m/tokenizer.tok | grep -aF '\"name\":\"Root\",\"width\":16}'
+  # The widths reach the tokenizer (its config, in the file's header): the six-part run's, then
+  # the Root retrained at its own width with the other five kept.
+  head -c 8192 $TMP/w/vq.tok | grep -aF '\"name\":\"Root\",\"width\":16}'
+  head -c 8192 $TMP/m/tokenizer.tok | grep -aF '\"name\":\"Root\",\"width\":12}'
   head -c 8192 $TMP/m/tokenizer.tok | grep -aF '\"name\":\"R_Leg\",\"width\":8}'
+  head -c 8192 $TMP/m/tokenizer.tok | grep -aF '\"parts\":[\"Root\"]'
   BIPO_MODELS_DIR=$TMP/m motion-generate --text "a person walks" --seed 1 | motion-info - | grep -F '"a person walks"'
 ]=])
 
@@ -118,6 +121,8 @@ bipo_app_test(pipelines/train_default_resume COMMAND ${CASE} ok [=[
   # The same paths for both runs: the tokenizer records its data folder.
   $BIPO_SOURCE_DIR/pipelines/train_default.sh $TMP/w $TMP/m 2>$TMP/a.err
   mv $TMP/m/tokenizer.tok $TMP/ref.tok
+  cmp $TMP/ref.tok $TMP/w/vq.tok  # without vqroot in STEPS the six-part tokenizer is the one
+  rm $TMP/w/vq.tok
   mv $TMP/w/vq/log.csv $TMP/ref.csv
   rm -r $TMP/w/vq
   setsid $BIPO_SOURCE_DIR/pipelines/train_default.sh $TMP/w $TMP/m 2>$TMP/b1.err & pid=$!

@@ -18,4 +18,9 @@ if(TARGET motion-train-vq)
     PASS_REGEX "--output excludes --validate|--validate excludes --output")
   bipo_app_test(train_vq_needs_output COMMAND motion-train-vq nowhere
     PASS_REGEX "--output is required")
+  # --parts retrains some parts of an --init tokenizer (tests/bipo/vq_trainer_test.cpp checks
+  # the kept parts bit for bit); without the file the run stops naming the flag.
+  bipo_app_test(train_vq_parts_needs_init COMMAND sh -c
+    "test -d ${TV_DATA} || exit 77 && motion-train-vq ${TV_DATA} -o tv_parts --parts Root,L_Arm"
+    PASS_REGEX "motion-train-vq: error: training only the parts Root, L_Arm needs the tokenizer that holds the others \\(--init\\)")
 endif()

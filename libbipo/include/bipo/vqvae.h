@@ -141,7 +141,10 @@ class PartVQVAEImpl : public torch::nn::Module {
     std::vector<torch::Tensor> indices;     // [B*L]
   };
   // The official forward (straight-through quantizer; EMA update in training mode).
-  TrainOutput forward(const std::vector<torch::Tensor>& parts, torch::Generator* rng = nullptr);
+  // `only` (size n_parts, or empty for all): the parts to run; the others are not touched (no
+  // EMA update, no random draw) and their outputs are undefined tensors.
+  TrainOutput forward(const std::vector<torch::Tensor>& parts, torch::Generator* rng = nullptr,
+                      const std::vector<bool>& only = {});
 
   VQVAEBodyPart vqvae{nullptr};
 

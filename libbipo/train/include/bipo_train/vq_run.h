@@ -32,6 +32,12 @@ struct VQRunOptions {
   bool resume = false;  // continue exactly from run_dir/last.tok + last.state (the recorded recipe)
   bipo::VQConfig config;  // the architecture of a new run
   VQTrainOptions train;   // the recipe of a new run
+  // With train.parts (a new run): the tokenizer file whose other parts are kept. They take
+  // its weights, codebooks and part configuration (`config`'s entries for them are replaced);
+  // the trained parts start from fresh weights drawn as in a run of every part with the same
+  // seed. Its normalization must equal the dataset's, and its down-sampling, depth, dilation
+  // and EMA decay `config`'s, or the run stops naming the file and the first difference.
+  std::string init;
   int eval_every = 1000;  // validate and save every N iterations (and at the end)
   std::string val_split = "val";
   int val_clips = 64;  // the first N clips of val_split

@@ -31,8 +31,19 @@ struct VQTrainOptions {
   double beta1 = 0.9, beta2 = 0.99;
   double commit = 0.02;                 // commitment loss weight
   double vel = 0.5;                     // velocity loss weight
+  // Weight of the root trajectory loss (not in the official recipe: 0 there): the mean L1
+  // distance, in metres, between the ground-plane root paths that recover_root integrates from
+  // the reconstructed and from the input root dims (0: rotation velocity, 1-2: linear
+  // velocity) over each window, both starting at the origin (root_trajectory). It weighs an
+  // error in the first frames by every later frame it moves, as MPJPE with the trajectory does.
+  double traj = 0.0;
   std::string recon = "l1_smooth";      // l1_smooth (beta 1), l1 or l2
   uint64_t seed = 123;
+  // The parts to train (names, e.g. {"Root"}); empty: all. The others keep their weights and
+  // codebooks (no gradient, no codebook update): a run that retrains one part of an existing
+  // tokenizer (VQRunOptions::init), whose other parts then give the same codes as before.
+  std::vector<std::string> parts;
+  std::string init, init_hash;          // that tokenizer's file and hash (recorded, with parts)
   void validate() const;                // throws bipo::Error naming the bad field
   nlohmann::json to_json() const;
   static VQTrainOptions from_json(const nlohmann::json& j);
@@ -40,9 +51,9 @@ struct VQTrainOptions {
 
 struct StepStats {
   int64_t iteration = 0;                // 1-based, warm-up included
-  double lr = 0, loss = 0, recon = 0, commit = 0, vel = 0;
-  std::vector<double> perplexity;       // per part, of this batch
-  std::vector<int> codes_used;          // per part, distinct codes in this batch
+  double lr = 0, loss = 0, recon = 0, commit = 0, vel = 0, traj = 0;  // traj: metres (unweighted)
+  std::vector<double> perplexity;       // per part, of this batch (NaN: a part not trained)
+  std::vector<int> codes_used;          // per part, distinct codes in this batch (-1: not trained)
 };
 
 struct ValStats {
@@ -57,6 +68,11 @@ struct ValStats {
   int64_t n_poses = 0;
 };
 
+// The root's ground-plane path of unnormalized features [B, T, D >= 3] (dims 0-2: rotation
+// velocity, x/z linear velocity), as recover_root integrates it: [B, T, 2] (x, z) in metres,
+// frame 0 at the origin. Differentiable (torch ops).
+torch::Tensor root_trajectory(const torch::Tensor& features);
+
 // Tokenize + detokenize each clip (unnormalized [T, D], cut to a multiple of the tokenizer's
 // frames per token; shorter clips are skipped) in eval mode, and compare. No clip left: all 0.
 ValStats validate_tokenizer(bipo::Tokenizer& tok, const std::vector<motion::FloatArray>& clips);
@@ -64,8 +80,11 @@ ValStats validate_tokenizer(bipo::Tokenizer& tok, const std::vector<motion::Floa
 class VQTrainer {
  public:
   // Trains `tok` in place (its net must be freshly built or loaded; the trainer switches it
-  // between train and eval mode).
+  // between train and eval mode). Throws bipo::Error when opt.parts names a part the
+  // tokenizer does not have.
   VQTrainer(bipo::Tokenizer& tok, VQTrainOptions opt);
+  // Per part: whether it is trained (opt.parts).
+  const std::vector<bool>& trained_parts() const { return trained_; }
 
   int64_t iteration() const { return it_; }  // iterations done
   int64_t total_iterations() const;
@@ -98,6 +117,11 @@ class VQTrainer {
   VQTrainOptions opt_;
   std::unique_ptr<torch::optim::AdamW> optim_;
   std::vector<torch::Tensor> vel_index_;  // per part [V_p] slots of the velocity dims
+  std::vector<bool> trained_;             // per part
+  // The trajectory loss: the part holding feature dims 0-2, their slots in it, mean and std.
+  int traj_part_ = -1;
+  torch::Tensor traj_slots_, traj_mean_, traj_std_;
+  std::vector<torch::Tensor> params_;     // the trained parts' parameters, in net order
   torch::Generator gen_;
   int64_t it_ = 0;
   std::shared_ptr<bipo::DistGroup> dist_;
