@@ -16,8 +16,9 @@
 #   WORK_DIR    run folders, logs and the dataset (default: work/default)
 #   MODELS_DIR  where the four weight files go (default: models/)
 #
-# Environment. The defaults are the recipe of the next stack (staging/README.md), whose tokenizer
-# has the vqroot step; the stack in models/ is the same recipe without it, STEPS="text vq eval bipo":
+# Environment. The defaults are the recipe of the next stack, whose tokenizer has the vqroot step
+# (docs/default-model.md, "The next tokenizer"); the stack in models/ is the same recipe without
+# it, STEPS="text vq eval bipo":
 #   BIPO_BUILD    CMake build folder with bin/ (default: build)
 #   TEXT_EPOCHS   20      VQ_ITERS 8700    VQ_WARMUP 300    VQ_BATCH 64    EVAL_ITERS 1000
 #   VQ_MILESTONES 7700 (post-warm-up lr decay points, comma-separated)    VQ_GAMMA 0.05
